@@ -1,0 +1,150 @@
+"""Closed-form results of the model (PHYSICS.md §4), usable as oracles and by users.
+
+With no control, no disturbance and I1 = I2, the angular equations (2), (8), (9) are linear in
+(Omega1, Omega2) once Omega3 is known, and Omega3 decays exponentially, so everything is explicit:
+
+- eq. (13): Omega3(t) = Omega3(0) exp(-w3 t), w3 = c3 / I3;
+- z = Omega1 + i Omega2 obeys dz/dt = -(c1/I1) z - i kappa Omega3(t) z, kappa = (I1 - I3)/I1, so
+  z(t) = z(0) exp(-(c1/I1) t - i kappa Omega3(0) (1 - exp(-w3 t)) / w3). This contains (17), (18),
+  (14) (c1 = 0) and the spinning-torus solution (15) with the true I3 (its integration constant is a
+  phase). The paper's Riccati approximation (19)-(20) is not needed.
+- eqs. (3)-(6): the homogeneous momentum equation dU/dt + A Omega x U = 0 keeps |U| = sigma, and
+  U = sigma (-2a, -2b, 1 - a^2 - b^2) / (1 + a^2 + b^2) with (a, b) solving the Riccati pair (6).
+- Omega = 0 and no drag: a straight fall with constant acceleration (gamma - 1) g / (gamma + 1/2 + B_U delta).
+
+Functions take the coefficients (I1, I3, c1, c3, A) explicitly, so both inertia conventions and both
+torque models are covered; :func:`coefficients` reads them from a params object.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kkgym.physics.params import TorusParams
+
+Array = NDArray[np.float64]
+
+
+def coefficients(params: TorusParams) -> dict[str, float]:
+    """I1, I3 (kg m^2), c1, c3 (N m s) and A (-) of a params object, by name."""
+    return {"I1": params.I1, "I3": params.I3, "c1": params.c1, "c3": params.c3, "A": params.A}
+
+
+def _phase_integral(t: Array, w3: float) -> Array:
+    """int_0^t exp(-w3 s) ds = (1 - exp(-w3 t)) / w3, and t when w3 = 0 (expm1 keeps it exact)."""
+    if w3 == 0.0:
+        return t
+    return -np.expm1(-w3 * t) / w3
+
+
+def omega3(t: ArrayLike, omega3_0: float, I3: float, c3: float) -> Array:
+    """Eq. (13): Omega3(t) = Omega3(0) exp(-(c3/I3) t), rad/s."""
+    return omega3_0 * np.exp(-(c3 / I3) * np.asarray(t, dtype=np.float64))
+
+
+def omega12(
+    t: ArrayLike, omega_0: ArrayLike, I1: float, I3: float, c1: float, c3: float
+) -> tuple[Array, Array]:
+    """Exact (Omega1(t), Omega2(t)) in rad/s from the initial Omega(0) = (O1, O2, O3) (PHYSICS.md §4.2)."""
+    o1, o2, o3 = (float(x) for x in np.asarray(omega_0, dtype=np.float64))
+    tt = np.asarray(t, dtype=np.float64)
+    kappa = (I1 - I3) / I1
+    phase = kappa * o3 * _phase_integral(tt, c3 / I3)
+    z = complex(o1, o2) * np.exp(-(c1 / I1) * tt - 1j * phase)
+    return z.real, z.imag
+
+
+def omega(t: ArrayLike, omega_0: ArrayLike, I1: float, I3: float, c1: float, c3: float) -> Array:
+    """Exact Omega(t), shape (len(t), 3), rad/s."""
+    o1, o2 = omega12(t, omega_0, I1, I3, c1, c3)
+    o3 = omega3(t, float(np.asarray(omega_0)[2]), I3, c3)
+    return np.stack([o1, o2, np.broadcast_to(o3, np.shape(o1))], axis=-1)
+
+
+def transverse_momentum_sq(omega_12: Array, I1: float) -> Array:
+    """K1^2 + K2^2 = I1^2 (Omega1^2 + Omega2^2), kg^2 m^4 / s^2: constant when c1 = 0 (eq. (14))."""
+    o = np.asarray(omega_12, dtype=np.float64)
+    return I1**2 * (o[..., 0] ** 2 + o[..., 1] ** 2)
+
+
+def riccati_rhs(omega_abs: ArrayLike, ab: ArrayLike) -> Array:
+    """Eq. (6), with omega_abs = A Omega (rad/s, the scaled angular velocity): d(a, b)/dt, 1/s."""
+    p1, p2, p3 = (float(x) for x in np.asarray(omega_abs, dtype=np.float64))
+    a, b = (float(x) for x in np.asarray(ab, dtype=np.float64))
+    da = 0.5 * p2 * a * a - p1 * b * a - 0.5 * p2 * (b * b - 1.0) + p3 * b
+    db = -0.5 * p1 * b * b + p2 * a * b + 0.5 * p1 * (a * a - 1.0) - p3 * a
+    return np.array([da, db])
+
+
+def velocity_from_riccati(ab: ArrayLike, sigma: float) -> Array:
+    """Eq. (5): U = sigma (-2a, -2b, 1 - a^2 - b^2) / (1 + a^2 + b^2), shape (..., 3), m/s."""
+    x = np.asarray(ab, dtype=np.float64)
+    a, b = x[..., 0], x[..., 1]
+    rho = a * a + b * b
+    return sigma * np.stack([-2.0 * a, -2.0 * b, 1.0 - rho], axis=-1) / (1.0 + rho)[..., None]
+
+
+def riccati_from_velocity(u: ArrayLike) -> tuple[Array, float]:
+    """Inverse of (5): ((a, b), sigma) with sigma = +-|U| chosen so that the projection is regular."""
+    v = np.asarray(u, dtype=np.float64)
+    norm = float(np.linalg.norm(v))
+    if not norm > 0.0:
+        raise ValueError(f"u must be non-zero to define (a, b), got {u!r}")
+    sigma = norm if v[2] >= 0.0 else -norm
+    w = v / sigma
+    rho = (1.0 - w[2]) / (1.0 + w[2])
+    return np.array([-w[0] * (1.0 + rho) / 2.0, -w[1] * (1.0 + rho) / 2.0]), sigma
+
+
+def integrate_riccati(
+    omega_of_t: Callable[[float], ArrayLike], A: float, u0: ArrayLike, t_eval: ArrayLike,
+    rtol: float = 1e-12, atol: float = 1e-14,
+) -> Array:
+    """U(t) of the homogeneous equation (3)-(4) through the Riccati pair (5)-(6), shape (len(t), 3).
+
+    ``omega_of_t(t)`` gives Omega (rad/s) at time t; the pair is integrated with DOP853.
+    """
+    from scipy.integrate import solve_ivp
+
+    ab0, sigma = riccati_from_velocity(u0)
+    te = np.asarray(t_eval, dtype=np.float64)
+
+    def f(t: float, ab: Array) -> Array:
+        return riccati_rhs(A * np.asarray(omega_of_t(t), dtype=np.float64), ab)
+
+    sol = solve_ivp(f, (float(te[0]), float(te[-1])), ab0, method="DOP853", t_eval=te,
+                    rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(f"Riccati integration failed: {sol.message}")
+    return velocity_from_riccati(sol.y.T, sigma)
+
+
+def straight_fall_acceleration(params: TorusParams) -> float:
+    """|dU/dt| with Omega = 0 and no drag or Bryan force: |gamma - 1| g / (gamma + 1/2 + B_U delta), m/s^2.
+
+    Directed along gravity for gamma > 1, against it for gamma < 1 (FIXED memory time).
+    """
+    return params.initial_acceleration
+
+
+def flat_terminal_speed(params: TorusParams) -> float:
+    """Speed of a flat, non-rotating fall at which drag balances the buoyancy-corrected weight, m/s.
+
+    (gamma - 1) g = (1/2) rho_f C_ax A_ax / m_f v^2 (the added-mass factor drops out at steady state).
+    """
+    return params.terminal_speed_axial
+
+
+def landing_time_straight(z0: float, tilt: float, params: TorusParams) -> float:
+    """Contact time of a torus released at rest at height z0 (m) with constant tilt (rad), no drag,
+    Omega = 0: the lowest point z - R sin(tilt) - r reaches 0 under constant acceleration, s."""
+    gap = z0 - params.R * math.sin(tilt) - params.r
+    if not gap > 0.0:
+        raise ValueError(f"z0 must put the torus above the bottom, got z0={z0!r} (gap {gap!r} m)")
+    if params.gamma < 1.0:
+        raise ValueError(f"a rising torus (gamma={params.gamma!r} < 1) never lands")
+    return math.sqrt(2.0 * gap / params.initial_acceleration)

@@ -1,0 +1,325 @@
+"""The compiled physics kernel: right-hand side of (1), (2), (8), (9) and the kinematics, and a
+fixed-step RK4 integrator with substeps, quaternion renormalisation, step subdivision where the
+dynamics get fast, and landing located inside the substep.
+
+One implementation serves one state and a batch: :func:`advance` loops over the rows of an (N, 13)
+batch in one thread; :func:`advance_parallel` is the same loop under ``prange``; both call
+:func:`_advance_one`. The single env calls :func:`advance` with N = 1.
+
+Parameter vectors are :meth:`kkgym.physics.params.TorusParams.pack` rows, indices in
+:class:`kkgym.physics.params.P`; state indices are :class:`kkgym.physics.state.S`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from typing import Callable
+
+from numpy.typing import NDArray
+
+from kkgym.physics.params import N_PARAMS, P
+from kkgym.physics.state import N_STATE, S
+
+Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
+
+#: Status codes written by :func:`advance`.
+FLYING = 0
+LANDED = 1
+NUMERICAL_ERROR = 2
+
+#: Target rotation (rad) / decay (nepers) per RK4 step. Steps are subdivided to stay below it.
+STEP_ANGLE = 0.25
+#: Largest subdivision of one substep; beyond it the state is declared a numerical error.
+MAX_SUBDIVISION = 4096
+#: Bisection iterations to locate contact inside a step (2^-60 of a step: below float64 resolution).
+BISECTION_ITERS = 60
+
+# Integer constants for numba (IntEnum members are not compile-time constants there).
+_V1, _V2, _V3 = int(S.V1), int(S.V2), int(S.V3)
+_W1, _W2, _W3 = int(S.W1), int(S.W2), int(S.W3)
+_QW, _QX, _QY, _QZ = int(S.QW), int(S.QX), int(S.QY), int(S.QZ)
+_X, _Y, _Z = int(S.X), int(S.Y), int(S.Z)
+_GAMMA, _G, _I1, _I3 = int(P.GAMMA), int(P.G), int(P.I1), int(P.I3)
+_C1, _C3, _BU, _DC, _TAU = int(P.C1), int(P.C3), int(P.BU), int(P.DELTA_COEF), int(P.TAU)
+_KC, _DAX, _DIP, _R, _r = int(P.K_CIRC), int(P.DRAG_AX), int(P.DRAG_IP), int(P.R), int(P.r)
+_INVM, _INV_I1, _INV_I3 = int(P.INV_M_FIXED), int(P.INV_I1), int(P.INV_I3)
+
+# No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it.
+_jit = nb.njit(cache=True, nogil=True)
+_jit_inline = nb.njit(cache=True, nogil=True, inline="always")
+
+# The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
+# compiler needs no aliasing analysis (array-based stages were 2x slower here).
+
+
+@_jit_inline
+def _load(y: NDArray[np.float64]) -> Vec:
+    return (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12])
+
+
+@_jit_inline
+def _store(v: Vec, y: NDArray[np.float64]) -> None:
+    for j in range(N_STATE):
+        y[j] = v[j]
+
+
+@_jit_inline
+def _axpy(y: Vec, a: float, k: Vec) -> Vec:
+    """y + a k, elementwise."""
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4],
+            y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7], y[8] + a * k[8], y[9] + a * k[9],
+            y[10] + a * k[10], y[11] + a * k[11], y[12] + a * k[12])
+
+
+@_jit_inline
+def _rk4_combine(y: Vec, h6: float, k1: Vec, k2: Vec, k3: Vec, k4: Vec) -> Vec:
+    """y + h/6 (k1 + 2 k2 + 2 k3 + k4), with the quaternion renormalised."""
+    z0 = y[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    z1 = y[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    z2 = y[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+    z3 = y[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+    z4 = y[4] + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+    z5 = y[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    z6 = y[6] + h6 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
+    z7 = y[7] + h6 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
+    z8 = y[8] + h6 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
+    z9 = y[9] + h6 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
+    z10 = y[10] + h6 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10])
+    z11 = y[11] + h6 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11])
+    z12 = y[12] + h6 * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12])
+    # Renormalise the quaternion: the flow keeps |q| = 1, RK4 only to O(h^5).
+    n = 1.0 / math.sqrt(z6 * z6 + z7 * z7 + z8 * z8 + z9 * z9)
+    return (z0, z1, z2, z3, z4, z5, z6 * n, z7 * n, z8 * n, z9 * n, z10, z11, z12)
+
+
+@_jit
+def added_mass_factor(t: float, p: NDArray[np.float64]) -> float:
+    """gamma + 1/2 + B_U delta(t) of (1): tau fixed, or tau = t when p[TAU] < 0."""
+    tau = p[_TAU]
+    if tau < 0.0:
+        tau = t if t > 0.0 else 0.0
+    return p[_GAMMA] + 0.5 + p[_BU] * p[_DC] * math.sqrt(tau)
+
+
+@_jit_inline
+def _f(t: float, y: Vec, p: NDArray[np.float64], u0: float, u1: float, u2: float) -> Vec:
+    """dy/dt at (t, y): body torque (u0, u1, u2) N m = control + disturbance."""
+    v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
+
+    # Rotation matrix body -> world.
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+    gamma = p[_GAMMA]
+    g = p[_G]
+    # 1 / (gamma + 1/2 + B_U delta): a packed constant for FIXED memory, tau = t when ELAPSED.
+    invM = 1.0 / added_mass_factor(t, p) if p[_TAU] < 0.0 else p[_INVM]
+    A = gamma * invM
+
+    # Eq. (1): F/m_f + (gamma - 1) g_b, with g_b = R^T (0, 0, -g) = -g (r20, r21, r22).
+    buoy = -(gamma - 1.0) * g
+    sip = math.sqrt(v1 * v1 + v2 * v2)
+    # Bryan's circulation force along e3; quadratic form drag per body axis (kkgym extension,
+    # zero coefficients when off).
+    f1 = buoy * r20 - p[_DIP] * sip * v1
+    f2 = buoy * r21 - p[_DIP] * sip * v2
+    f3 = buoy * r22 + p[_KC] * g - p[_DAX] * abs(v3) * v3
+
+    # Eqs. (2), (10)-(12) with I1 = I2 and the linear torques (8), (9).
+    dI = p[_I1] - p[_I3]
+    c1 = p[_C1]
+    iI1 = p[_INV_I1]
+    return (
+        # dU/dt = f - A Omega x U
+        f1 * invM - A * (w2 * v3 - w3 * v2),
+        f2 * invM - A * (w3 * v1 - w1 * v3),
+        f3 * invM - A * (w1 * v2 - w2 * v1),
+        (dI * w2 * w3 - c1 * w1 + u0) * iI1,
+        (-dI * w1 * w3 - c1 * w2 + u1) * iI1,
+        (-p[_C3] * w3 + u2) * p[_INV_I3],
+        # Kinematics: dq/dt = q (x) (0, Omega) / 2; dx/dt = R U.
+        0.5 * (-qx * w1 - qy * w2 - qz * w3),
+        0.5 * (qw * w1 + qy * w3 - qz * w2),
+        0.5 * (qw * w2 + qz * w1 - qx * w3),
+        0.5 * (qw * w3 + qx * w2 - qy * w1),
+        r00 * v1 + r01 * v2 + r02 * v3,
+        r10 * v1 + r11 * v2 + r12 * v3,
+        r20 * v1 + r21 * v2 + r22 * v3,
+    )
+
+
+@_jit
+def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.float64],
+        out: NDArray[np.float64]) -> None:
+    """dy/dt at (t, y) for one state (13,), params (N_PARAMS,), torque (3,) N m, into ``out`` (13,)."""
+    _store(_f(t, _load(y), p, u[0], u[1], u[2]), out)
+
+
+@_jit_inline
+def _rk4(t: float, y: Vec, p: NDArray[np.float64], u0: float, u1: float, u2: float, h: float) -> Vec:
+    """One classical RK4 step of size h from (t, y)."""
+    k1 = _f(t, y, p, u0, u1, u2)
+    k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
+    k3 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2)
+    k4 = _f(t + h, _axpy(y, h, k3), p, u0, u1, u2)
+    return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
+
+
+@_jit_inline
+def _clearance(y: Vec, p: NDArray[np.float64]) -> float:
+    qx = y[7]
+    qy = y[8]
+    n2 = y[6] * y[6] + qx * qx + qy * qy + y[9] * y[9]
+    c = abs(1.0 - 2.0 * (qx * qx + qy * qy) / n2)
+    s2 = 1.0 - c * c
+    s = math.sqrt(s2) if s2 > 0.0 else 0.0
+    return y[12] - p[_R] * s - p[_r]
+
+
+@_jit
+def clearance(y: NDArray[np.float64], p: NDArray[np.float64]) -> float:
+    """Height of the lowest point of the torus above the bottom, z - R sin(theta) - r, m."""
+    return _clearance(_load(y), p)
+
+
+@_jit_inline
+def _subdivision(y: Vec, p: NDArray[np.float64], h: float) -> int:
+    """How many RK4 steps one substep h needs so that no rate times the step exceeds STEP_ANGLE.
+
+    Rates: the rotation |Omega| (and the precession it drives), the viscous decay rates c1/I1 and
+    c3/I3, and the linearised drag rate. For the default torus below ~40 rad/s of spin this is 1, so
+    the default path is plain fixed-step RK4. MAX_SUBDIVISION + 1 means too many (or NaN).
+    """
+    w = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+    sip = math.sqrt(y[0] * y[0] + y[1] * y[1])
+    rate = (
+        w * (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1])
+        + p[_C1] * p[_INV_I1]
+        + p[_C3] * p[_INV_I3]
+        + 2.0 * (p[_DAX] * abs(y[2]) + 2.0 * p[_DIP] * sip) / (p[_GAMMA] + 0.5)
+    )
+    x = rate * h / STEP_ANGLE
+    if not x < MAX_SUBDIVISION:
+        return MAX_SUBDIVISION + 1
+    k = int(math.ceil(x))
+    return k if k > 1 else 1
+
+
+@_jit_inline
+def _finite(y: Vec) -> bool:
+    s = 0.0
+    for j in range(N_STATE):
+        s += y[j] * 0.0  # inf * 0 and nan * 0 are nan; finite * 0 is 0
+    return s == 0.0
+
+
+# ----- the batch buffer ----------------------------------------------------------------------------
+# One float64 array (N, B_WIDTH) carries everything a step reads and writes, because each array
+# argument costs ~0.15 us to pass from Python and the single env's whole step budget is ~2 us.
+B_Y = 0  # state, 13 columns (kkgym.physics.state.S)
+B_T = N_STATE  # time since release, s
+B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 columns, N m
+B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
+B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
+B_WIDTH = B_P + N_PARAMS
+
+
+@_jit
+def _advance_row(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
+    """Advance one buffer row (B_WIDTH,) in place by nsub substeps of h, or until contact."""
+    p = b[B_P:]
+    u0 = b[B_U]
+    u1 = b[B_U + 1]
+    u2 = b[B_U + 2]
+    t = b[B_T]
+    v = _load(b)
+    status = FLYING
+    for _ in range(nsub):
+        k = _subdivision(v, p, h)
+        if k > MAX_SUBDIVISION:
+            status = NUMERICAL_ERROR
+            break
+        hk = h / k
+        for _i in range(k):
+            vn = _rk4(t, v, p, u0, u1, u2, hk)
+            if not _finite(vn):
+                status = NUMERICAL_ERROR
+                break
+            if land and _clearance(vn, p) <= 0.0:
+                # Contact inside this step: bisect on the step length, from the state before it.
+                lo = 0.0
+                hi = hk
+                for _b in range(BISECTION_ITERS):
+                    mid = 0.5 * (lo + hi)
+                    if mid <= lo or mid >= hi:
+                        break
+                    if _clearance(_rk4(t, v, p, u0, u1, u2, mid), p) <= 0.0:
+                        hi = mid
+                    else:
+                        lo = mid
+                v = _rk4(t, v, p, u0, u1, u2, hi)
+                t += hi
+                status = LANDED
+                break
+            v = vn
+            t += hk
+        if status != FLYING:
+            break
+    _store(v, b)
+    b[B_T] = t
+    b[B_STATUS] = status
+
+
+@_jit
+def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
+    """Advance a batch buffer b (N, B_WIDTH) in place by nsub RK4 substeps of h seconds.
+
+    Rows whose status is not FLYING on entry are left alone. A row that touches the bottom (when
+    ``land``) stops at the contact state and time with status LANDED; one whose state turns
+    non-finite, or would need more than MAX_SUBDIVISION steps per substep, keeps its last finite state
+    with NUMERICAL_ERROR. N = 1 is the single-state case: the same code.
+    """
+    for i in range(b.shape[0]):
+        if b[i, B_STATUS] == FLYING:
+            _advance_row(b[i], h, nsub, land)
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def advance_parallel(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
+    """:func:`advance` with the rows shared among threads: same per-row code, same numbers."""
+    for i in nb.prange(b.shape[0]):
+        if b[i, B_STATUS] == FLYING:
+            _advance_row(b[i], h, nsub, land)
+
+
+def new_buffer(n: int) -> NDArray[np.float64]:
+    """A zeroed batch buffer of n rows (status FLYING)."""
+    return np.zeros((n, B_WIDTH), dtype=np.float64)
+
+
+def fast_advance() -> Callable[[NDArray[np.float64], float, int, bool], None]:
+    """:func:`advance` without numba's type dispatch (about half the call overhead), for the
+    single env's hot path. Arguments must be exactly (C-contiguous float64 2-D, float, int, bool)."""
+    sig = (nb.float64[:, ::1], nb.float64, nb.int64, nb.boolean)
+    advance.compile(sig)
+    return advance.overloads[sig].entry_point  # type: ignore[no-any-return]
+
+
+def rhs_py(t: float, y: NDArray[np.float64], p: NDArray[np.float64],
+           u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The kernel's right-hand side as a plain function returning dy/dt (for solve_ivp and tests)."""
+    out = np.empty(N_STATE)
+    rhs(float(t), np.ascontiguousarray(y, dtype=np.float64), p, u, out)
+    return out
+
+

@@ -1,0 +1,408 @@
+"""Physical parameters of the torus and the fluid (PHYSICS.md §1, §2, §5).
+
+Everything is SI. :class:`TorusParams` is frozen and validated on construction; derived quantities are
+properties, so a params object can never disagree with itself.  :meth:`TorusParams.pack` flattens it
+into the float64 vector that the compiled kernel reads (indices in :class:`P`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.physics.table import GXY_RANGE, g_xy
+
+#: Damping condition of (8): 6 ln(8/eps) - 13 > 0  <=>  eps < 8 exp(-13/6).
+EPS_MAX_T3 = 8.0 * math.exp(-13.0 / 6.0)
+
+
+class InertiaModel(enum.Enum):
+    """Which moments of inertia to use (PHYSICS.md §3.1)."""
+
+    #: Homogeneous solid torus: I3 = (m/4)(D^2 + 3d^2/4). Default.
+    SOLID_TORUS = "solid_torus"
+    #: The paper's printed I3 = (m/4)(D^2/2 + 3d^2/4); only to reproduce the paper's own numbers.
+    PAPER = "paper"
+
+
+class TorqueModel(enum.Enum):
+    """Which viscous torque law to use (PHYSICS.md §3.2, §3.3)."""
+
+    #: Eq. (8) for T3 and eq. (9) with Table 1 for T1,2, as printed. Default.
+    PAPER = "paper"
+    #: Leading-order slender-body theory: T3 = -4 pi^2 mu R^3 / (L-2), T1,2 = -4 pi^2 mu R^3 / (L-3/2).
+    SLENDER_BODY = "slender_body"
+
+
+class MemoryMode(enum.Enum):
+    """How the memory time tau of the Basset-like term B_U delta is chosen (PHYSICS.md §2)."""
+
+    #: tau fixed (default: the gravitational time t_g).
+    FIXED = "fixed"
+    #: tau = elapsed time since release, so delta grows like sqrt(t).
+    ELAPSED = "elapsed"
+
+
+class P(enum.IntEnum):
+    """Indices of the packed parameter vector read by the kernel (see :meth:`TorusParams.pack`)."""
+
+    GAMMA = 0  # density ratio, -
+    G = 1  # gravity, m/s^2
+    I1 = 2  # kg m^2
+    I3 = 3  # kg m^2
+    C1 = 4  # N m s, T1,2 = -C1 * Omega_1,2
+    C3 = 5  # N m s, T3 = -C3 * Omega_3
+    BU = 6  # B_U, -
+    DELTA_COEF = 7  # sqrt(nu / (pi D^2)), 1/sqrt(s): delta = DELTA_COEF * sqrt(tau)
+    TAU = 8  # memory time, s; < 0 means "elapsed time"
+    K_CIRC = 9  # Bryan force coefficient, -
+    DRAG_AX = 10  # 0.5 rho_f C_ax A_ax / m_f, 1/m
+    DRAG_IP = 11  # 0.5 rho_f C_ip A_ip / m_f, 1/m
+    R = 12  # centre-line radius D/2, m
+    r = 13  # tube radius d/2, m
+    INV_M_FIXED = 14  # 1 / (gamma + 1/2 + B_U delta) for FIXED memory (unused when ELAPSED), -
+    INV_I1 = 15  # 1 / I1, 1/(kg m^2)
+    INV_I3 = 16  # 1 / I3, 1/(kg m^2)
+
+
+N_PARAMS = len(P)
+
+
+def _check_positive_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}; valid range (0, inf)")
+
+
+def _check_nonneg_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value) or value < 0.0:
+        raise ValueError(f"{name} must be finite and >= 0, got {value!r}; valid range [0, inf)")
+
+
+def _coerce_enum(name: str, value: Any, enum_type: type[enum.Enum]) -> enum.Enum:
+    if isinstance(value, enum_type):
+        return value
+    try:
+        return enum_type(value)
+    except ValueError:
+        valid = ", ".join(repr(m.value) for m in enum_type)
+        raise ValueError(f"{name} must be one of {valid}, got {value!r}") from None
+
+
+@dataclass(frozen=True)
+class TorusParams:
+    """A rigid torus in a quiescent fluid. All fields SI; defaults are PHYSICS.md §5's torus.
+
+    Attributes:
+        D: centre-line ("mean") diameter, m.
+        d: tube (cross-section) diameter, m.
+        gamma: density ratio rho_b / rho_f, -. Any value > 0 except 1 (neutrally buoyant).
+        rho_f: fluid density, kg/m^3.
+        nu: kinematic viscosity, m^2/s.
+        g: gravitational acceleration, m/s^2.
+        B_U: coefficient of the boundary-layer term B_U delta in (1), -.
+        memory: FIXED memory time tau, or ELAPSED (tau = time since release).
+        tau: memory time, s; ``None`` means the gravitational time t_g. Ignored when memory is ELAPSED.
+        k_circ: Bryan circulation force F_circ = k_circ m_f g e3 (body axis 3), -.
+        drag: quadratic form drag per body axis on (kkgym extension, not in the paper).
+        C_ax: drag coefficient for motion along the symmetry axis, -.
+        C_ip: drag coefficient for edge-on (in-plane) motion, -.
+        inertia: SOLID_TORUS (true I3) or PAPER (the printed I3).
+        torque_model: PAPER ((8), (9) with Table 1) or SLENDER_BODY.
+    """
+
+    D: float = 0.05
+    d: float = 0.01
+    gamma: float = 1.2
+    rho_f: float = 1000.0
+    nu: float = 1e-6
+    g: float = 9.81
+    B_U: float = 18.0
+    memory: MemoryMode = MemoryMode.FIXED
+    tau: float | None = None
+    k_circ: float = 0.0
+    drag: bool = True
+    C_ax: float = 1.2
+    C_ip: float = 1.0
+    inertia: InertiaModel = InertiaModel.SOLID_TORUS
+    torque_model: TorqueModel = TorqueModel.PAPER
+
+    def __post_init__(self) -> None:
+        for name in ("D", "d", "gamma", "rho_f", "nu", "g"):
+            _check_positive_finite(name, getattr(self, name))
+        for name in ("B_U", "C_ax", "C_ip"):
+            _check_nonneg_finite(name, getattr(self, name))
+        if not isinstance(self.k_circ, (int, float, np.floating, np.integer)) or not math.isfinite(
+            self.k_circ
+        ):
+            raise ValueError(f"k_circ must be a finite real number, got {self.k_circ!r}")
+        if not isinstance(self.drag, (bool, np.bool_)):
+            raise ValueError(f"drag must be True or False, got {self.drag!r}")
+        object.__setattr__(self, "memory", _coerce_enum("memory", self.memory, MemoryMode))
+        object.__setattr__(self, "inertia", _coerce_enum("inertia", self.inertia, InertiaModel))
+        object.__setattr__(
+            self, "torque_model", _coerce_enum("torque_model", self.torque_model, TorqueModel)
+        )
+        if self.tau is not None:
+            _check_positive_finite("tau", self.tau)
+        if self.gamma == 1.0:
+            raise ValueError(
+                "gamma must differ from 1 (a neutrally buoyant torus does not fall), got 1.0; "
+                "valid range (0, 1) or (1, inf)"
+            )
+        eps = self.d / self.D
+        if not eps < EPS_MAX_T3:
+            raise ValueError(
+                f"d/D must be < 8 exp(-13/6) = {EPS_MAX_T3:.4f} for the spin torque (8) to damp, "
+                f"got d/D = {eps!r} (D={self.D!r}, d={self.d!r})"
+            )
+        if self.torque_model is TorqueModel.PAPER:
+            x = self.D / self.d - 1.0
+            lo, hi = GXY_RANGE
+            if not lo <= x <= hi:
+                raise ValueError(
+                    f"D/d - 1 must lie in Table 1's range [{lo}, {hi}] for torque_model='paper', "
+                    f"got D/d - 1 = {x!r} (D={self.D!r}, d={self.d!r})"
+                )
+
+    # ----- geometry ---------------------------------------------------------------------------
+    @property
+    def eps(self) -> float:
+        """Slenderness d/D, -."""
+        return self.d / self.D
+
+    @property
+    def R(self) -> float:
+        """Centre-line radius D/2, m."""
+        return self.D / 2.0
+
+    @property
+    def r(self) -> float:
+        """Tube radius d/2, m."""
+        return self.d / 2.0
+
+    @property
+    def L(self) -> float:
+        """ln(8/eps), -."""
+        return math.log(8.0 / self.eps)
+
+    @property
+    def volume(self) -> float:
+        """V = pi^2 D d^2 / 4, m^3."""
+        return math.pi**2 * self.D * self.d**2 / 4.0
+
+    @property
+    def m_f(self) -> float:
+        """Displaced fluid mass, kg."""
+        return self.rho_f * self.volume
+
+    @property
+    def m(self) -> float:
+        """Body mass gamma m_f, kg."""
+        return self.gamma * self.m_f
+
+    @property
+    def mu(self) -> float:
+        """Dynamic viscosity rho_f nu, Pa s."""
+        return self.rho_f * self.nu
+
+    # ----- inertia (PHYSICS.md §2, §3.1) --------------------------------------------------------
+    @property
+    def I1(self) -> float:
+        """Moment of inertia about a diameter, (m/4)(D^2/2 + 5d^2/8), kg m^2."""
+        return self.m / 4.0 * (self.D**2 / 2.0 + 5.0 * self.d**2 / 8.0)
+
+    @property
+    def I3(self) -> float:
+        """Moment of inertia about the symmetry axis, kg m^2.
+
+        SOLID_TORUS: (m/4)(D^2 + 3d^2/4); PAPER: the printed (m/4)(D^2/2 + 3d^2/4).
+        """
+        if self.inertia is InertiaModel.PAPER:
+            return self.m / 4.0 * (self.D**2 / 2.0 + 3.0 * self.d**2 / 4.0)
+        return self.m / 4.0 * (self.D**2 + 3.0 * self.d**2 / 4.0)
+
+    # ----- viscous torques ----------------------------------------------------------------------
+    @property
+    def g_xy(self) -> float:
+        """Goren & O'Neill's torque coefficient of Table 1 at D/d - 1 (PCHIP in log), -."""
+        return g_xy(self.D / self.d - 1.0)
+
+    @property
+    def c1(self) -> float:
+        """T1,2 = -c1 Omega_1,2, N m s. PAPER: eq. (9) as printed, g_xy 8 pi mu D^3."""
+        if self.torque_model is TorqueModel.SLENDER_BODY:
+            return 4.0 * math.pi**2 * self.mu * self.R**3 / (self.L - 1.5)
+        return self.g_xy * 8.0 * math.pi * self.mu * self.D**3
+
+    @property
+    def c3(self) -> float:
+        """T3 = -c3 Omega_3, N m s. PAPER: eq. (8), 4 pi^2 mu d^2 D (6L - 13) / (4 (L - 2))."""
+        L = self.L
+        if self.torque_model is TorqueModel.SLENDER_BODY:
+            return 4.0 * math.pi**2 * self.mu * self.R**3 / (L - 2.0)
+        return 4.0 * math.pi**2 * self.mu * self.d**2 * self.D * (6.0 * L - 13.0) / (4.0 * (L - 2.0))
+
+    @property
+    def omega1(self) -> float:
+        """Damping rate c1 / I1 of Omega_1,2, 1/s."""
+        return self.c1 / self.I1
+
+    @property
+    def omega3(self) -> float:
+        """Damping rate c3 / I3 of Omega_3, eq. (13), 1/s."""
+        return self.c3 / self.I3
+
+    @property
+    def kappa(self) -> float:
+        """(I1 - I3) / I1, the precession factor of PHYSICS.md §4.2, -."""
+        return (self.I1 - self.I3) / self.I1
+
+    # ----- translation (eq. (1)) ----------------------------------------------------------------
+    @property
+    def t_g(self) -> float:
+        """Gravitational time sqrt(D / (|gamma - 1| g)), s."""
+        return math.sqrt(self.D / (abs(self.gamma - 1.0) * self.g))
+
+    @property
+    def tau_eff(self) -> float:
+        """The fixed memory time in use, s (t_g unless tau is given). Meaningless when ELAPSED."""
+        return self.t_g if self.tau is None else float(self.tau)
+
+    def delta_at(self, t: float) -> float:
+        """Dimensionless Stokes layer delta = sqrt(nu tau / (pi D^2)) at time t since release, -."""
+        tau = t if self.memory is MemoryMode.ELAPSED else self.tau_eff
+        return math.sqrt(self.nu * max(tau, 0.0) / (math.pi * self.D**2))
+
+    @property
+    def delta(self) -> float:
+        """delta for the FIXED memory time, -."""
+        return self.delta_at(self.tau_eff)
+
+    @property
+    def added_mass_factor(self) -> float:
+        """gamma + 1/2 + B_U delta, the factor of dU/dt in (1) (FIXED memory), -."""
+        return self.gamma + 0.5 + self.B_U * self.delta
+
+    @property
+    def A(self) -> float:
+        """A = gamma / (gamma + 1/2 + B_U delta) of (1), -."""
+        return self.gamma / self.added_mass_factor
+
+    @property
+    def initial_acceleration(self) -> float:
+        """|f| at rest with no extra force: |gamma - 1| g / (gamma + 1/2 + B_U delta), m/s^2."""
+        return abs(self.gamma - 1.0) * self.g / self.added_mass_factor
+
+    @property
+    def Ga(self) -> float:
+        """Galileo number sqrt(g D^3 |1 - gamma|) / nu, -."""
+        return math.sqrt(self.g * self.D**3 * abs(1.0 - self.gamma)) / self.nu
+
+    @property
+    def T_g(self) -> float:
+        """Torque scale m_f |gamma - 1| g D, N m."""
+        return self.m_f * abs(self.gamma - 1.0) * self.g * self.D
+
+    @property
+    def A_ax(self) -> float:
+        """Projected area seen along the axis, pi D d, m^2."""
+        return math.pi * self.D * self.d
+
+    @property
+    def A_ip(self) -> float:
+        """Projected area seen edge-on, D d + pi d^2 / 4, m^2."""
+        return self.D * self.d + math.pi * self.d**2 / 4.0
+
+    @property
+    def terminal_speed_axial(self) -> float:
+        """Speed of a flat (axis vertical) fall where drag balances (gamma-1) m_f g, m/s (inf if no drag)."""
+        if not self.drag or self.C_ax == 0.0:
+            return math.inf
+        return math.sqrt(
+            2.0 * abs(self.gamma - 1.0) * self.m_f * self.g / (self.rho_f * self.C_ax * self.A_ax)
+        )
+
+    # ----- kernel interface ---------------------------------------------------------------------
+    def pack(self) -> NDArray[np.float64]:
+        """The float64 vector of length ``N_PARAMS`` that the kernel reads (indices :class:`P`)."""
+        p = np.zeros(N_PARAMS, dtype=np.float64)
+        p[P.GAMMA] = self.gamma
+        p[P.G] = self.g
+        p[P.I1] = self.I1
+        p[P.I3] = self.I3
+        p[P.C1] = self.c1
+        p[P.C3] = self.c3
+        p[P.BU] = self.B_U
+        p[P.DELTA_COEF] = math.sqrt(self.nu / (math.pi * self.D**2))
+        p[P.TAU] = -1.0 if self.memory is MemoryMode.ELAPSED else self.tau_eff
+        p[P.K_CIRC] = self.k_circ
+        if self.drag:
+            p[P.DRAG_AX] = 0.5 * self.rho_f * self.C_ax * self.A_ax / self.m_f
+            p[P.DRAG_IP] = 0.5 * self.rho_f * self.C_ip * self.A_ip / self.m_f
+        p[P.R] = self.R
+        p[P.r] = self.r
+        p[P.INV_M_FIXED] = 1.0 / self.added_mass_factor
+        p[P.INV_I1] = 1.0 / self.I1
+        p[P.INV_I3] = 1.0 / self.I3
+        return p
+
+    def replace(self, **changes: Any) -> TorusParams:
+        """A copy with some fields changed (validated again)."""
+        names = {f.name for f in fields(self)}
+        for key in changes:
+            if key not in names:
+                raise ValueError(f"unknown TorusParams field {key!r}; valid fields: {sorted(names)}")
+        return replace(self, **changes)
+
+    def summary(self) -> dict[str, float]:
+        """Derived quantities by name (SI), for docs and logs."""
+        return {
+            "eps": self.eps,
+            "L": self.L,
+            "V": self.volume,
+            "m_f": self.m_f,
+            "m": self.m,
+            "I1": self.I1,
+            "I3": self.I3,
+            "g_xy": self.g_xy if self.torque_model is TorqueModel.PAPER else float("nan"),
+            "c1": self.c1,
+            "c3": self.c3,
+            "c1/I1": self.omega1,
+            "c3/I3": self.omega3,
+            "t_g": self.t_g,
+            "delta": self.delta,
+            "B_U*delta": self.B_U * self.delta,
+            "A": self.A,
+            "initial_acceleration": self.initial_acceleration,
+            "Ga": self.Ga,
+            "T_g": self.T_g,
+            "terminal_speed_axial": self.terminal_speed_axial,
+        }
+
+
+#: Named presets. "default" is PHYSICS.md §5's torus; the "vetchanin_*" ones (named by outer diameter D + d) are the solid
+#: polyurethane tori of Vetchanin & Gladkov (2018): rho_b = 1100 kg/m^3 in water, d = 3 cm.
+PRESETS: dict[str, TorusParams] = {
+    "default": TorusParams(),
+    "vetchanin_10cm": TorusParams(D=0.07, d=0.03, gamma=1.1),
+    "vetchanin_12cm": TorusParams(D=0.09, d=0.03, gamma=1.1),
+    "vetchanin_15cm": TorusParams(D=0.12, d=0.03, gamma=1.1),
+    "paper": TorusParams(drag=False, inertia=InertiaModel.PAPER),
+}
+
+
+def preset(name: str) -> TorusParams:
+    """The preset of that name (see :data:`PRESETS`)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}") from None
