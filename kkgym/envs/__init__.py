@@ -1,0 +1,7 @@
+"""Gymnasium environments of the falling torus (the layer on top of :mod:`kkgym.physics`)."""
+
+from kkgym.envs.config import EnvConfig, Task
+from kkgym.envs.falling_torus import FallingTorusEnv
+from kkgym.envs.rewards import RewardWeights
+
+__all__ = ["EnvConfig", "FallingTorusEnv", "RewardWeights", "Task"]

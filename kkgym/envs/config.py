@@ -1,0 +1,255 @@
+"""Validated configuration of the falling-torus environments, and what follows from it.
+
+:class:`EnvConfig` holds every constructor argument of :class:`~kkgym.envs.FallingTorusEnv` (and of
+the vector env) as a frozen dataclass, validated on construction: a typo'd keyword is a ``TypeError``
+from the dataclass, a bad value a ``ValueError`` naming the argument, its value and the valid range.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.physics.params import TorusParams, preset
+
+Range = tuple[float, float]
+
+
+class Task(enum.Enum):
+    """What the agent is rewarded for."""
+
+    LAND_FLAT = "land_flat"
+    ZIGZAG = "zigzag"
+    HELICAL = "helical"
+    CHAOTIC = "chaotic"
+
+
+#: Observation scales (observation = quantity / scale): documented in the env docstring.
+V_SCALE = 0.25  # m/s, about the settling speed of the default torus plus margin
+W_SCALE = 5.0  # rad/s
+OBS_DIM = 13
+#: Disturbance and observation noise are Gaussian truncated at this many standard deviations, so the
+#: observation bounds hold for every reachable state.
+NOISE_CLIP = 4.0
+
+
+def _num(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _positive(name: str, value: Any) -> float:
+    v = _num(name, value)
+    if not v > 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}; valid range (0, inf)")
+    return v
+
+
+def _nonneg(name: str, value: Any) -> float:
+    v = _num(name, value)
+    if v < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}; valid range [0, inf)")
+    return v
+
+
+def _range(name: str, value: Any, lo: float, hi: float) -> Range | None:
+    if value is None:
+        return None
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be None or a (low, high) pair, got {value!r}") from None
+    a = _num(f"{name}[0]", a)
+    b = _num(f"{name}[1]", b)
+    if not (lo <= a <= b <= hi):
+        raise ValueError(
+            f"{name} must satisfy {lo} <= low <= high <= {hi}, got {value!r}"
+        )
+    return (a, b)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Every argument of the falling-torus environments (units SI unless the name says otherwise).
+
+    See the Arguments table of :class:`kkgym.envs.FallingTorusEnv` for the meaning of each field.
+    """
+
+    params: TorusParams | str = "default"
+    task: Task | str = Task.LAND_FLAT
+    control_dt: float = 0.025
+    substeps: int = 5
+    release_height: float = 1.0
+    max_tilt_deg: float = 60.0
+    max_omega: float = 0.5
+    max_spin: float = 3.0
+    max_torque: float | None = None
+    torque_fraction: float = 0.01
+    disturbance: float = 0.2
+    disturbance_tau: float = 0.5
+    obs_noise: float = 0.0
+    gamma_range: Range | None = None
+    eps_range: Range | None = None
+    D_range: Range | None = None
+    max_episode_time: float = 20.0
+    success_tilt_deg: float = 5.0
+    render_mode: str | None = None
+    _nominal: TorusParams = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        p = self.params
+        if isinstance(p, str):
+            p = preset(p)
+        elif not isinstance(p, TorusParams):
+            raise ValueError(f"params must be a TorusParams or a preset name, got {p!r}")
+        object.__setattr__(self, "_nominal", p)
+        if isinstance(self.task, str):
+            try:
+                object.__setattr__(self, "task", Task(self.task))
+            except ValueError:
+                valid = ", ".join(repr(t.value) for t in Task)
+                raise ValueError(f"task must be one of {valid}, got {self.task!r}") from None
+        elif not isinstance(self.task, Task):
+            raise ValueError(f"task must be a Task or its name, got {self.task!r}")
+        _positive("control_dt", self.control_dt)
+        if (
+            isinstance(self.substeps, bool)
+            or not isinstance(self.substeps, (int, np.integer))
+            or not 1 <= self.substeps <= 10_000
+        ):
+            raise ValueError(f"substeps must be an integer in [1, 10000], got {self.substeps!r}")
+        _positive("release_height", self.release_height)
+        lowest = p.R + p.r if self.D_range is None else 0.0
+        if not self.release_height > lowest:
+            raise ValueError(
+                f"release_height must be > R + r = {lowest!r} m (the torus must start above the "
+                f"bottom), got {self.release_height!r}"
+            )
+        t = _num("max_tilt_deg", self.max_tilt_deg)
+        if not 0.0 <= t <= 90.0:
+            raise ValueError(f"max_tilt_deg must lie in [0, 90], got {self.max_tilt_deg!r}")
+        _nonneg("max_omega", self.max_omega)
+        _nonneg("max_spin", self.max_spin)
+        if self.max_torque is not None:
+            _nonneg("max_torque", self.max_torque)
+        _nonneg("torque_fraction", self.torque_fraction)
+        _nonneg("disturbance", self.disturbance)
+        _positive("disturbance_tau", self.disturbance_tau)
+        _nonneg("obs_noise", self.obs_noise)
+        object.__setattr__(self, "gamma_range", _range("gamma_range", self.gamma_range, 1e-3, 1e3))
+        object.__setattr__(self, "eps_range", _range("eps_range", self.eps_range, 0.0, 1.0))
+        object.__setattr__(self, "D_range", _range("D_range", self.D_range, 0.0, 1e3))
+        if self.gamma_range is not None and self.gamma_range[0] <= 1.0 <= self.gamma_range[1]:
+            raise ValueError(
+                f"gamma_range must not contain 1 (a neutrally buoyant torus does not fall), "
+                f"got {self.gamma_range!r}"
+            )
+        _positive("max_episode_time", self.max_episode_time)
+        s = _num("success_tilt_deg", self.success_tilt_deg)
+        if not 0.0 < s <= 90.0:
+            raise ValueError(f"success_tilt_deg must lie in (0, 90], got {self.success_tilt_deg!r}")
+        if self.render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(
+                f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}"
+            )
+        # Every corner of the randomization box must be a valid torus, and start above the bottom.
+        for c in self.corner_params():
+            if not self.release_height > c.R + c.r:
+                raise ValueError(
+                    f"release_height must be > R + r = {c.R + c.r!r} m for every randomized torus, "
+                    f"got {self.release_height!r}"
+                )
+
+    # ----- derived ----------------------------------------------------------------------------
+    @property
+    def nominal(self) -> TorusParams:
+        """The torus before domain randomization."""
+        return self._nominal
+
+    @property
+    def randomized(self) -> bool:
+        return any(r is not None for r in (self.gamma_range, self.eps_range, self.D_range))
+
+    @property
+    def torque_bound(self) -> float:
+        """Maximum control torque per body axis, N m (``max_torque`` or torque_fraction * T_g)."""
+        if self.max_torque is not None:
+            return float(self.max_torque)
+        return self.torque_fraction * self.nominal.T_g
+
+    @property
+    def h(self) -> float:
+        """Integrator substep, s."""
+        return self.control_dt / self.substeps
+
+    def sample_params(self, rng: np.random.Generator) -> TorusParams:
+        """A torus drawn uniformly from the randomization ranges (always three draws, in order)."""
+        u = rng.random(3)
+        p = self.nominal
+        if not self.randomized:
+            return p
+        gamma = p.gamma if self.gamma_range is None else _lerp(self.gamma_range, u[0])
+        eps = p.eps if self.eps_range is None else _lerp(self.eps_range, u[1])
+        D = p.D if self.D_range is None else _lerp(self.D_range, u[2])
+        return p.replace(gamma=gamma, D=D, d=eps * D)
+
+    def corner_params(self) -> list[TorusParams]:
+        """The tori at the corners of the randomization box (validated), or just the nominal one."""
+        p = self.nominal
+        gs = (p.gamma,) if self.gamma_range is None else self.gamma_range
+        es = (p.eps,) if self.eps_range is None else self.eps_range
+        Ds = (p.D,) if self.D_range is None else self.D_range
+        out = []
+        for g in gs:
+            for e in es:
+                for D in Ds:
+                    try:
+                        out.append(p.replace(gamma=g, D=D, d=e * D))
+                    except ValueError as err:
+                        raise ValueError(
+                            f"the randomization ranges reach an invalid torus (gamma={g!r}, "
+                            f"eps={e!r}, D={D!r}): {err}"
+                        ) from None
+        return out
+
+    def observation_bounds(self) -> NDArray[np.float32]:
+        """Upper bounds (symmetric) of the scaled observation that no reachable state exceeds.
+
+        |U| grows at most at |f| <= (|gamma - 1| + |k_circ|) g / (gamma + 1/2) (the A Omega x U term
+        only turns U); the rotational energy gains at most |u| |Omega|, so
+        |Omega| <= sqrt(I_max/I_min) |Omega_0| + |u|_max t / I_min; the centre rises at most at the
+        speed bound. All over the episode time limit, worst case over the randomization corners, with
+        the truncated noise on top.
+        """
+        t = self.max_episode_time + self.control_dt
+        u_max = math.sqrt(3.0) * self.torque_bound * (1.0 + NOISE_CLIP * self.disturbance)
+        w0 = math.hypot(self.max_omega, self.max_spin)
+        v_max = 0.0
+        w_max = 0.0
+        for c in self.corner_params():
+            a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
+            v_max = max(v_max, a * t)
+            i_min, i_max = min(c.I1, c.I3), max(c.I1, c.I3)
+            w_max = max(w_max, math.sqrt(i_max / i_min) * w0 + u_max * t / i_min)
+        noise = NOISE_CLIP * self.obs_noise
+        z_max = (self.release_height + v_max * t) / self.release_height
+        hi = np.empty(OBS_DIM, dtype=np.float64)
+        hi[0:3] = v_max / V_SCALE
+        hi[3:6] = w_max / W_SCALE
+        hi[6:12] = 1.0
+        hi[12] = z_max
+        hi = hi * (1.0 + 1e-6) + noise + 1e-6
+        return hi.astype(np.float32)
+
+
+def _lerp(r: Range, u: float) -> float:
+    return r[0] + (r[1] - r[0]) * float(u)

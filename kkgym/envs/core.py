@@ -1,0 +1,362 @@
+"""The compiled half of an environment step, shared by the single and the vector env.
+
+One call does, for every row of a batch: torque = clipped action x bound + disturbance; the physics
+kernel's substeps (:func:`kkgym.physics.kernel._advance_row`, the very code the tests validate); the
+Ornstein-Uhlenbeck disturbance update; the observation; and the reward terms. The single env is a
+batch of one, so its numbers are the vector env's numbers by construction.
+
+Randomness inside a step (disturbance, observation noise) comes from a counter-based generator
+(SplitMix64 of a per-episode key and a counter): reproducible, independent per row, and the key is
+drawn from the env's ``np_random`` at reset, so ``reset(seed=...)`` fixes everything.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.physics import kernel as K
+from kkgym.physics.state import N_STATE
+
+# ----- per-env configuration vector (float64) ---------------------------------------------------
+C_MAX_TORQUE = 0  # N m per axis
+C_OU_DECAY = 1  # exp(-dt / tau_d)
+C_OU_SIGMA = 2  # stationary std of each disturbance component, N m
+C_NOISE = 3  # observation noise std, scaled units
+C_V_SCALE = 4  # m/s
+C_W_SCALE = 5  # rad/s
+C_Z_SCALE = 6  # m
+C_H = 7  # substep, s
+C_NSUB = 8  # substeps per control step
+C_DT = 9  # control step, s
+C_TASK = 10  # task id, see TASK_IDS
+C_W_TILT = 11  # reward weights, see kkgym.envs.rewards
+C_W_RATE = 12
+C_W_EFFORT = 13
+C_BONUS = 14
+C_SUCCESS_TILT = 15  # rad
+C_W_LATERAL = 16
+C_W_DRIFT = 17
+N_CFG = 18
+
+# ----- per-env work vector (float64) -------------------------------------------------------------
+W_OU = 0  # disturbance torque now, 3 columns, N m
+W_UH = 3  # previous world horizontal velocity (2), for the regime rewards
+W_TURN = 5  # accumulated turning of the horizontal velocity, rad
+W_SIGNFLIPS = 6  # reversals of the lateral velocity along its principal axis (zigzag)
+W_AXIS = 7  # running principal direction of the lateral velocity (2)
+N_WORK = 9
+
+# ----- diagnostics per step (float64) ------------------------------------------------------------
+D_TILT = 0  # rad
+D_CLEARANCE = 1  # m
+D_SPEED = 2  # |U|, m/s
+D_HSPEED = 3  # horizontal speed in the world frame, m/s
+D_EFFORT = 4  # |a|^2 of the clipped action, -
+N_DIAG = 5
+
+# ----- reward terms ------------------------------------------------------------------------------
+R_TILT = 0
+R_RATE = 1
+R_EFFORT = 2
+R_TASK = 3  # the regime tasks' dense term (0 for land-flat)
+R_TERMINAL = 4
+R_TOTAL = 5
+N_TERMS = 6
+TERM_NAMES = ("tilt", "rate", "effort", "task", "terminal")
+
+TASK_LAND_FLAT = 0
+TASK_ZIGZAG = 1
+TASK_HELICAL = 2
+TASK_CHAOTIC = 3
+
+OBS_DIM = 13
+NOISE_CLIP = 4.0
+
+_jit = nb.njit(cache=True, nogil=True)
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@_jit
+def _splitmix(x: np.uint64) -> np.uint64:
+    z = x + _GOLDEN
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@_jit
+def _uniform(key: np.uint64, ctr: np.uint64) -> float:
+    """A uniform in (0, 1) from (key, counter): 53 random bits, never exactly 0."""
+    z = _splitmix(key ^ _splitmix(ctr))
+    return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@_jit
+def normal(key: np.uint64, ctr: np.uint64) -> float:
+    """A standard normal (Box-Muller on two counter-based uniforms at 2 ctr, 2 ctr + 1)."""
+    c2 = ctr * np.uint64(2)
+    u1 = _uniform(key, c2)
+    u2 = _uniform(key, c2 + np.uint64(1))
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@_jit
+def _clip(x: float, lim: float) -> float:
+    if x > lim:
+        return lim
+    if x < -lim:
+        return -lim
+    return x
+
+
+@_jit
+def _tnormal(key: np.uint64, ctr: np.uint64) -> float:
+    """A standard normal truncated (clipped) at +-NOISE_CLIP, so the observation bounds hold."""
+    return _clip(normal(key, ctr), NOISE_CLIP)
+
+
+@_jit
+def _observe_row(b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+                 obs: NDArray[np.float32]) -> None:
+    """Scaled observation of one row (see the env docstring), with truncated Gaussian noise."""
+    qw = b[6]
+    qx = b[7]
+    qy = b[8]
+    qz = b[9]
+    vs = 1.0 / cfg[C_V_SCALE]
+    ws = 1.0 / cfg[C_W_SCALE]
+    o = np.empty(OBS_DIM)
+    o[0] = b[0] * vs
+    o[1] = b[1] * vs
+    o[2] = b[2] * vs
+    o[3] = b[3] * ws
+    o[4] = b[4] * ws
+    o[5] = b[5] * ws
+    # World z and x axes in body coordinates: rows 3 and 1 of R(q). Continuous in q (no sign flips).
+    o[6] = 2.0 * (qx * qz - qw * qy)
+    o[7] = 2.0 * (qy * qz + qw * qx)
+    o[8] = 1.0 - 2.0 * (qx * qx + qy * qy)
+    o[9] = 1.0 - 2.0 * (qy * qy + qz * qz)
+    o[10] = 2.0 * (qx * qy - qw * qz)
+    o[11] = 2.0 * (qx * qz + qw * qy)
+    o[12] = b[12] / cfg[C_Z_SCALE]
+    sig = cfg[C_NOISE]
+    if sig > 0.0:
+        for j in range(OBS_DIM):
+            o[j] += sig * _tnormal(rng[0], rng[1])
+            rng[1] += np.uint64(1)
+    for j in range(OBS_DIM):
+        obs[j] = o[j]
+
+
+@_jit
+def _tilt(b: NDArray[np.float64]) -> float:
+    qx = b[7]
+    qy = b[8]
+    c = abs(1.0 - 2.0 * (qx * qx + qy * qy))
+    return math.acos(c if c < 1.0 else 1.0)
+
+
+@_jit
+def _world_hvel(b: NDArray[np.float64]) -> tuple[float, float]:
+    """World-frame horizontal velocity (R U)_x, (R U)_y, m/s."""
+    qw = b[6]
+    qx = b[7]
+    qy = b[8]
+    qz = b[9]
+    vx = (1.0 - 2.0 * (qy * qy + qz * qz)) * b[0] + 2.0 * (qx * qy - qw * qz) * b[1] \
+        + 2.0 * (qx * qz + qw * qy) * b[2]
+    vy = 2.0 * (qx * qy + qw * qz) * b[0] + (1.0 - 2.0 * (qx * qx + qz * qz)) * b[1] \
+        + 2.0 * (qy * qz - qw * qx) * b[2]
+    return vx, vy
+
+
+@_jit
+def reset_row(b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+              work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
+    """Start an episode in a row whose state, params and rng key are already set."""
+    sig = cfg[C_OU_SIGMA]
+    for j in range(3):
+        work[W_OU + j] = sig * _tnormal(rng[0], rng[1])
+        rng[1] += np.uint64(1)
+    vx, vy = _world_hvel(b)
+    work[W_UH] = vx
+    work[W_UH + 1] = vy
+    work[W_TURN] = 0.0
+    work[W_SIGNFLIPS] = 0.0
+    work[W_AXIS] = 0.0
+    work[W_AXIS + 1] = 0.0
+    b[K.B_T] = 0.0
+    b[K.B_STATUS] = K.FLYING
+    for j in range(3):
+        b[K.B_U + j] = 0.0
+    _observe_row(b, cfg, rng, obs)
+
+
+@_jit
+def _step_row(b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArray[np.float64],
+              rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+              terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    tmax = cfg[C_MAX_TORQUE]
+    effort = 0.0
+    for j in range(3):
+        aj = _clip(float(a[j]), 1.0)
+        effort += aj * aj
+        b[K.B_U + j] = aj * tmax + work[W_OU + j]
+    K._advance_row(b, cfg[C_H], int(cfg[C_NSUB]), True)
+
+    # Disturbance: exact OU update over one control step, truncated like its stationary law.
+    dec = cfg[C_OU_DECAY]
+    sig = cfg[C_OU_SIGMA]
+    kick = sig * math.sqrt(1.0 - dec * dec)
+    lim = NOISE_CLIP * sig
+    for j in range(3):
+        work[W_OU + j] = _clip(work[W_OU + j] * dec + kick * normal(rng[0], rng[1]), lim)
+        rng[1] += np.uint64(1)
+
+    _observe_row(b, cfg, rng, obs)
+
+    tilt = _tilt(b)
+    speed = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    vx, vy = _world_hvel(b)
+    hspeed = math.sqrt(vx * vx + vy * vy)
+    diag[D_TILT] = tilt
+    diag[D_CLEARANCE] = K.clearance(b[:N_STATE], b[K.B_P:])
+    diag[D_SPEED] = speed
+    diag[D_HSPEED] = hspeed
+    diag[D_EFFORT] = effort
+
+    dt = cfg[C_DT]
+    w12 = (b[3] * b[3] + b[4] * b[4]) / (cfg[C_W_SCALE] * cfg[C_W_SCALE])
+    task = int(cfg[C_TASK])
+    r_task = 0.0
+    if task == TASK_LAND_FLAT:
+        r_tilt = -cfg[C_W_TILT] * (1.0 - math.cos(tilt)) * dt
+        r_rate = -cfg[C_W_RATE] * w12 * dt
+    else:
+        # Regime tasks: keep the torus from tumbling (a mild tilt penalty past 45 degrees).
+        r_tilt = -cfg[C_W_TILT] * max(0.0, tilt - 0.25 * math.pi) * dt
+        r_rate = 0.0
+        r_task = _regime_reward(task, vx, vy, cfg, work) * dt
+    work[W_UH] = vx
+    work[W_UH + 1] = vy
+    r_eff = -cfg[C_W_EFFORT] * effort * dt
+    r_term = 0.0
+    if b[K.B_STATUS] == K.LANDED and task == TASK_LAND_FLAT:
+        if tilt <= cfg[C_SUCCESS_TILT]:
+            r_term = cfg[C_BONUS]
+        else:
+            # Worse the further from flat: -bonus at edge-on.
+            r_term = -cfg[C_BONUS] * (tilt - cfg[C_SUCCESS_TILT]) / (0.5 * math.pi - cfg[C_SUCCESS_TILT])
+    terms[R_TILT] = r_tilt
+    terms[R_RATE] = r_rate
+    terms[R_EFFORT] = r_eff
+    terms[R_TASK] = r_task
+    terms[R_TERMINAL] = r_term
+    terms[R_TOTAL] = r_tilt + r_rate + r_eff + r_task + r_term
+
+
+@_jit
+def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
+                   work: NDArray[np.float64]) -> float:
+    """Dense per-second reward of the regime tasks (see kkgym.envs.rewards for the definitions)."""
+    px = work[W_UH]
+    py = work[W_UH + 1]
+    vref = cfg[C_V_SCALE]
+    # Turning of the horizontal velocity over the step, in (-pi, pi].
+    cross = px * vy - py * vx
+    dotp = px * vx + py * vy
+    dphi = math.atan2(cross, dotp) if (px * px + py * py) > 0.0 and (vx * vx + vy * vy) > 0.0 else 0.0
+    h2 = (vx * vx + vy * vy) / (vref * vref)
+    h = math.sqrt(h2)
+    if task == TASK_HELICAL:
+        # Steady turning one way while moving sideways: reward the signed turning rate times the
+        # horizontal speed, in the sense chosen by the first sustained turn.
+        work[W_TURN] += dphi
+        sense = 1.0 if work[W_TURN] >= 0.0 else -1.0
+        return cfg[C_W_LATERAL] * sense * dphi / cfg[C_DT] * min(h, 1.0)
+    if task == TASK_ZIGZAG:
+        # Planar oscillation: reward lateral speed along a running principal axis, and penalise speed
+        # across it. The axis is the running mean of the outer product of the horizontal velocity's
+        # direction (its leading eigenvector), kept as a doubled-angle unit vector.
+        if h > 1e-9:
+            c2 = (vx * vx - vy * vy) / (vx * vx + vy * vy)
+            s2 = 2.0 * vx * vy / (vx * vx + vy * vy)
+            work[W_AXIS] = 0.98 * work[W_AXIS] + 0.02 * c2
+            work[W_AXIS + 1] = 0.98 * work[W_AXIS + 1] + 0.02 * s2
+        ang = 0.5 * math.atan2(work[W_AXIS + 1], work[W_AXIS])
+        ex = math.cos(ang)
+        ey = math.sin(ang)
+        along = (vx * ex + vy * ey) / vref
+        across = (-vx * ey + vy * ex) / vref
+        return cfg[C_W_LATERAL] * (min(abs(along), 1.0) - 2.0 * min(abs(across), 1.0))
+    # CHAOTIC: reward lateral speed and irregular turning (both senses), so the path keeps changing
+    # direction without settling into a cycle; the classifier judges aperiodicity at the end.
+    return cfg[C_W_LATERAL] * (min(h, 1.0) + 0.2 * min(abs(dphi) / cfg[C_DT], 2.0))
+
+
+@_jit
+def actions_finite(actions: NDArray[np.float32]) -> bool:
+    """True when every entry of the (N, 3) actions is finite."""
+    for i in range(actions.shape[0]):
+        for j in range(actions.shape[1]):
+            if not math.isfinite(actions[i, j]):
+                return False
+    return True
+
+
+@_jit
+def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
+               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+               terms: NDArray[np.float64], diag: NDArray[np.float64]) -> bool:
+    """One control step of every FLYING row: b (N, B_WIDTH), actions (N, 3), cfg (N, N_CFG),
+    rng (N, 2) uint64 (key, counter), work (N, N_WORK), obs (N, 13) float32, terms (N, N_TERMS),
+    diag (N, N_DIAG). Rows not FLYING are left alone. Returns False, changing nothing, when an action
+    is not finite (the caller raises)."""
+    if not actions_finite(actions):
+        return False
+    for i in range(b.shape[0]):
+        if b[i, K.B_STATUS] == K.FLYING:
+            _step_row(b[i], actions[i], cfg[i], rng[i], work[i], obs[i], terms[i], diag[i])
+    return True
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
+                        cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+                        work: NDArray[np.float64], obs: NDArray[np.float32],
+                        terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """:func:`step_batch` with rows shared among threads: the same per-row code and numbers."""
+    for i in nb.prange(b.shape[0]):
+        if b[i, K.B_STATUS] == K.FLYING:
+            _step_row(b[i], actions[i], cfg[i], rng[i], work[i], obs[i], terms[i], diag[i])
+
+
+@_jit
+def reset_rows(rows: NDArray[np.int64], b: NDArray[np.float64], cfg: NDArray[np.float64],
+               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
+    """:func:`reset_row` for the listed rows."""
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        reset_row(b[i], cfg[i], rng[i], work[i], obs[i])
+
+
+_FAST: dict[str, object] = {}
+
+
+def fast_step_batch() -> object:
+    """:func:`step_batch` without numba's type dispatch (about 1 us less per call), for the single
+    env's hot path: arguments must be C-contiguous arrays of exactly the documented dtypes."""
+    if "step" not in _FAST:
+        f64 = nb.float64[:, ::1]
+        sig = (f64, nb.float32[:, ::1], f64, nb.uint64[:, ::1], f64, nb.float32[:, ::1], f64, f64)
+        step_batch.compile(sig)
+        _FAST["step"] = step_batch.overloads[sig].entry_point
+    return _FAST["step"]

@@ -1,0 +1,223 @@
+"""The batch engine behind both environments: arrays, resets, one compiled call per step.
+
+:class:`Engine` owns a batch of N episodes: the physics buffer, the per-row configuration, the
+counter-based generator keys, the observation, reward-term and diagnostic arrays. The single env is an
+Engine of one row; the vector env an Engine of N. Initial conditions are drawn in Python, per row,
+from the generator the caller passes (the single env's ``np_random``, or row i's generator).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.envs import core as C
+from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Task
+from kkgym.envs.rewards import RewardWeights
+from kkgym.physics import kernel as K
+from kkgym.physics.params import TorusParams
+from kkgym.physics.state import N_STATE, make_state, quat_from_tilt
+
+TASK_IDS = {
+    Task.LAND_FLAT: C.TASK_LAND_FLAT,
+    Task.ZIGZAG: C.TASK_ZIGZAG,
+    Task.HELICAL: C.TASK_HELICAL,
+    Task.CHAOTIC: C.TASK_CHAOTIC,
+}
+
+#: Keys ``reset(options=...)`` accepts, with their units.
+RESET_OPTIONS = {
+    "tilt_deg": "initial tilt of the symmetry axis from the vertical, degrees in [0, 90]",
+    "azimuth_deg": "direction the axis leans toward, degrees from world +x",
+    "spin_angle_deg": "rotation about the symmetry axis, degrees",
+    "omega": "body-frame angular velocity (3,), rad/s",
+    "velocity": "body-frame velocity (3,), m/s",
+    "height": "height of the centre above the bottom, m",
+    "params": "a TorusParams for this episode (replaces the randomized draw)",
+}
+
+
+def config_vector(config: EnvConfig, weights: RewardWeights) -> NDArray[np.float64]:
+    """The per-row float64 configuration read by :mod:`kkgym.envs.core`."""
+    c = np.zeros(C.N_CFG)
+    c[C.C_MAX_TORQUE] = config.torque_bound
+    c[C.C_OU_DECAY] = math.exp(-config.control_dt / config.disturbance_tau)
+    c[C.C_OU_SIGMA] = config.disturbance * config.torque_bound
+    c[C.C_NOISE] = config.obs_noise
+    c[C.C_V_SCALE] = V_SCALE
+    c[C.C_W_SCALE] = W_SCALE
+    c[C.C_Z_SCALE] = config.release_height
+    c[C.C_H] = config.h
+    c[C.C_NSUB] = config.substeps
+    c[C.C_DT] = config.control_dt
+    c[C.C_TASK] = TASK_IDS[config.task]  # type: ignore[index]
+    c[C.C_W_TILT] = weights.tilt
+    c[C.C_W_RATE] = weights.rate
+    c[C.C_W_EFFORT] = weights.effort
+    c[C.C_BONUS] = weights.landing_bonus
+    c[C.C_SUCCESS_TILT] = math.radians(config.success_tilt_deg)
+    c[C.C_W_LATERAL] = weights.lateral
+    return c
+
+
+def _vec3(name: str, value: Any) -> NDArray[np.float64]:
+    v = np.asarray(value, dtype=np.float64)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"options[{name!r}] must be 3 finite numbers, got {value!r}")
+    return v
+
+
+def _angle(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"options[{name!r}] must be a number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise ValueError(f"options[{name!r}] must be finite and in [{lo}, {hi}], got {value!r}")
+    return v
+
+
+class Engine:
+    """N episodes stepped together. All arrays are owned here and updated in place."""
+
+    def __init__(self, config: EnvConfig, n: int, weights: RewardWeights | None = None) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {n!r}")
+        self.config = config
+        self.weights = weights if weights is not None else RewardWeights.for_task(config.task)  # type: ignore[arg-type]
+        self.n = int(n)
+        self.buf = K.new_buffer(self.n)
+        self.cfg = np.tile(config_vector(config, self.weights), (self.n, 1))
+        self.rng = np.zeros((self.n, 2), dtype=np.uint64)
+        self.work = np.zeros((self.n, C.N_WORK))
+        self.obs = np.zeros((self.n, C.OBS_DIM), dtype=np.float32)
+        self.terms = np.zeros((self.n, C.N_TERMS))
+        self.diag = np.zeros((self.n, C.N_DIAG))
+        self.steps = np.zeros(self.n, dtype=np.int64)
+        self.params: list[TorusParams] = [config.nominal] * self.n
+        self._nominal_packed = config.nominal.pack()
+        self._parallel = self.n >= 64
+        self._fast: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        s = self.__dict__.copy()
+        s["_fast"] = None  # a compiled entry point does not pickle; it is looked up again on use
+        return s
+
+    # ----- reset --------------------------------------------------------------------------------
+    def reset_row(self, i: int, gen: np.random.Generator,
+                  options: Mapping[str, Any] | None = None) -> None:
+        """Draw row i's torus and initial state from ``gen`` (overridden by ``options``), start it."""
+        cfgn = self.config
+        opts = dict(options or {})
+        unknown = set(opts) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; valid options: {sorted(RESET_OPTIONS)}"
+            )
+        # The draws happen in a fixed order whatever the options, so an option changes only itself.
+        params = cfgn.sample_params(gen)
+        u = gen.random(6)
+        key = gen.integers(0, 2**63 - 1, dtype=np.int64)
+        if "params" in opts:
+            params = opts["params"]
+            if not isinstance(params, TorusParams):
+                raise ValueError(f"options['params'] must be a TorusParams, got {params!r}")
+        tilt = math.radians(cfgn.max_tilt_deg) * u[0]
+        azimuth = 2.0 * math.pi * u[1]
+        spin_angle = 2.0 * math.pi * u[2]
+        r = cfgn.max_omega * math.sqrt(u[3])
+        phi = 2.0 * math.pi * u[4]
+        omega = np.array([r * math.cos(phi), r * math.sin(phi), cfgn.max_spin * (2.0 * u[5] - 1.0)])
+        velocity = np.zeros(3)
+        height = cfgn.release_height
+        if "tilt_deg" in opts:
+            tilt = math.radians(_angle("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
+        if "azimuth_deg" in opts:
+            azimuth = math.radians(_angle("azimuth_deg", opts["azimuth_deg"]))
+        if "spin_angle_deg" in opts:
+            spin_angle = math.radians(_angle("spin_angle_deg", opts["spin_angle_deg"]))
+        if "omega" in opts:
+            omega = _vec3("omega", opts["omega"])
+        if "velocity" in opts:
+            velocity = _vec3("velocity", opts["velocity"])
+        if "height" in opts:
+            height = _angle("height", opts["height"], 0.0)
+        y = make_state(velocity, omega, quat_from_tilt(tilt, azimuth, spin_angle), (0.0, 0.0, height))
+        packed = self._nominal_packed if params is cfgn.nominal else params.pack()
+        b = self.buf[i]
+        b[K.B_Y:K.B_Y + N_STATE] = y
+        b[K.B_P:] = packed
+        if not K.clearance(b[:N_STATE], b[K.B_P:]) > 0.0:
+            raise ValueError(
+                f"the torus must start above the bottom: height {height!r} m with tilt "
+                f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
+            )
+        self.params[i] = params
+        self.rng[i, 0] = np.uint64(int(key))
+        self.rng[i, 1] = 0
+        self.steps[i] = 0
+        self.terms[i] = 0.0
+        C.reset_row(b, self.cfg[i], self.rng[i], self.work[i], self.obs[i])
+        self.diag[i, C.D_TILT] = tilt
+        self.diag[i, C.D_CLEARANCE] = K.clearance(b[:N_STATE], b[K.B_P:])
+        self.diag[i, C.D_SPEED] = float(np.linalg.norm(velocity))
+        self.diag[i, C.D_HSPEED] = 0.0
+        self.diag[i, C.D_EFFORT] = 0.0
+
+    # ----- step ---------------------------------------------------------------------------------
+    def step(self, actions: NDArray[np.float32]) -> None:
+        """Advance every FLYING row by one control step with the given (N, 3) float32 actions.
+
+        Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
+        clipped to [-1, 1] in the compiled step.
+        """
+        if self._parallel:
+            if not C.actions_finite(actions):
+                raise_nonfinite(actions)
+            C.step_batch_parallel(self.buf, actions, self.cfg, self.rng, self.work, self.obs,
+                                  self.terms, self.diag)
+        else:
+            f = self._fast
+            if f is None:
+                f = self._fast = C.fast_step_batch()
+            if not f(self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms,
+                     self.diag):
+                raise_nonfinite(actions)
+        self.steps += 1
+
+    @property
+    def status(self) -> NDArray[np.float64]:
+        return self.buf[:, K.B_STATUS]
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        return self.buf[:, K.B_T]
+
+
+def raise_nonfinite(actions: Any) -> None:
+    raise ValueError(f"action must be finite (NaN and inf are rejected), got {actions!r}")
+
+
+def check_actions(actions: Any, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Actions as a C-contiguous float32 array of the given shape (NaN/inf are caught in the step).
+
+    A float32 array of the right shape passes through untouched (the hot path). Anything else is
+    converted; finite values too large for float32 are clipped to [-1, 1] first, since the step clips
+    to that range anyway and float32 would turn them into inf.
+    """
+    if (type(actions) is np.ndarray and actions.dtype == np.float32 and actions.shape == shape
+            and actions.flags.c_contiguous):
+        return actions
+    try:
+        raw = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numeric with shape {shape}, got {actions!r}") from None
+    if raw.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {raw.shape}")
+    if not np.isfinite(raw).all():
+        raise_nonfinite(actions)
+    return np.ascontiguousarray(np.clip(raw, -1.0, 1.0), dtype=np.float32)

@@ -1,0 +1,287 @@
+"""FallingTorus-v0: land a torus flat on the bottom of a fluid column with small control torques."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from kkgym.envs import core as C
+from kkgym.envs.config import OBS_DIM, V_SCALE, W_SCALE, EnvConfig, Range, Task
+from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
+from kkgym.physics import kernel as K
+from kkgym.physics.params import TorusParams
+from kkgym.physics.state import N_STATE
+
+ObsType = NDArray[np.float32]
+ActType = NDArray[np.float32]
+
+
+class FallingTorusEnv(gym.Env[ObsType, ActType]):
+    """
+    ## Description
+
+    A rigid solid torus (default: centre-line diameter D = 5 cm, tube d = 1 cm, density 1.2 times
+    the fluid's) is released in water and falls to the bottom. Its motion follows the
+    Kelvin–Kirchhoff momentum equation and Euler's equations of Ershkov, Leshchenko & Giniyatullin
+    (see ``docs/physics.md``): added mass and a Stokes-layer memory term, gravity and buoyancy,
+    viscous torques from Johnson & Wu / Goren & O'Neill, quadratic form drag, and a lateral
+    Magnus-like force when the body rotates. The agent applies small torques about the body axes
+    to make the torus **land flat** (``task="land_flat"``, FallingTorus-v0). A random
+    Ornstein–Uhlenbeck torque (standing in for wake-induced torques) disturbs it, so this is a
+    robust-control problem rather than an open-loop one. Other tasks (``"zigzag"``, ``"helical"``,
+    ``"chaotic"``) reward inducing a path regime instead.
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)``: control torque about body axes 1, 2 (in the torus's plane) and 3
+    (the symmetry axis), as a fraction of ``max_torque`` (default 1 % of the torque scale
+    T_g = m_f |Γ - 1| g D, about 1.2e-5 N m for the default torus). Finite out-of-range values are
+    clipped; NaN or infinite actions raise ``ValueError``. The torque is held over the control step.
+
+    ## Observation Space
+
+    ``Box(-high, high, (13,), float32)``, each entry a physical quantity over a fixed scale:
+
+    | index | observation                                        | unit  | scale          |
+    |-------|----------------------------------------------------|-------|----------------|
+    | 0-2   | body-frame velocity U = (v1, v2, v3)               | m/s   | 0.25 m/s       |
+    | 3-5   | body-frame angular velocity Ω = (Ω1, Ω2, Ω3)       | rad/s | 5 rad/s        |
+    | 6-8   | world vertical ẑ in body coordinates (row 3 of R)  | -     | 1              |
+    | 9-11  | world x axis in body coordinates (row 1 of R)      | -     | 1              |
+    | 12    | height of the centre above the bottom              | m     | release_height |
+
+    Rows 6-11 determine the orientation continuously (no quaternion sign flips); cos(tilt) = |obs[8]|.
+    ``high`` is derived from the configuration (``EnvConfig.observation_bounds``): worst-case growth
+    of the speed and angular velocity over ``max_episode_time``, so no reachable state leaves it.
+    Optional Gaussian observation noise (``obs_noise``, in scaled units) is truncated at 4 sigma.
+
+    ## Rewards
+
+    Land flat, per step of length dt = ``control_dt`` (details in ``kkgym.envs.rewards``):
+    ``tilt`` = -2 (1 - cos θ) dt, ``rate`` = -0.5 (|Ω12| / 5 rad/s)² dt, ``effort`` = -0.05 |a|² dt,
+    and at contact ``terminal`` = +10 if θ ≤ ``success_tilt_deg`` (5°), else
+    -10 (θ - 5°)/(85°). Each term is in ``info`` as ``reward_<name>`` at every step.
+
+    ## Starting State
+
+    Released from rest at ``release_height`` (default 1 m, centre height) with tilt uniform in
+    [0, ``max_tilt_deg``] (default 60°), uniform azimuth and spin angle, in-plane angular velocity
+    uniform in a disc of radius ``max_omega`` (0.5 rad/s), spin Ω3 uniform in ±``max_spin`` (3 rad/s).
+    With domain randomization, Γ, ε = d/D and D are drawn uniformly from their ranges at every reset.
+    ``reset(options=...)`` can set any of: ``tilt_deg``, ``azimuth_deg``, ``spin_angle_deg``,
+    ``omega`` (3, rad/s), ``velocity`` (3, m/s), ``height`` (m), ``params`` (a TorusParams).
+
+    ## Episode End
+
+    - Termination: the lowest point of the torus touches the bottom (z - R sin θ - r = 0, located
+      inside the integrator substep). ``info`` then has ``success`` (θ ≤ ``success_tilt_deg``),
+      ``tilt_at_landing_deg``, ``landing_speed`` (m/s) and ``fall_time`` (s).
+    - Truncation: ``max_episode_steps`` at registration (800 steps = 20 s for FallingTorus-v0), or
+      ``max_episode_time`` seconds inside the env; or a numerical failure of the integrator, with
+      ``info["numerical_error"] = True`` and the last finite observation (never a NaN).
+
+    ## Arguments
+
+    | argument          | type                  | default      | meaning                                    |
+    |-------------------|-----------------------|--------------|--------------------------------------------|
+    | params            | TorusParams or str    | "default"    | the torus and fluid, or a preset name      |
+    | task              | str or Task           | "land_flat"  | "land_flat", "zigzag", "helical", "chaotic" |
+    | control_dt        | float, s              | 0.025        | control step (render_fps = 1/control_dt)   |
+    | substeps          | int                   | 5            | RK4 substeps per control step (h = 5 ms)   |
+    | release_height    | float, m              | 1.0          | initial height of the centre               |
+    | max_tilt_deg      | float, deg            | 60           | initial tilt drawn in [0, max]             |
+    | max_omega         | float, rad/s          | 0.5          | initial in-plane angular velocity bound    |
+    | max_spin          | float, rad/s          | 3.0          | initial spin Ω3 drawn in ±max_spin         |
+    | max_torque        | float or None, N m    | None         | torque bound; None: torque_fraction × T_g  |
+    | torque_fraction   | float                 | 0.01         | torque bound as a fraction of T_g          |
+    | disturbance       | float                 | 0.2          | OU torque std as a fraction of max_torque  |
+    | disturbance_tau   | float, s              | 0.5          | OU correlation time                        |
+    | obs_noise         | float                 | 0.0          | observation noise std, scaled units        |
+    | gamma_range       | (float, float) or None| None         | Γ drawn uniformly at reset                 |
+    | eps_range         | (float, float) or None| None         | ε = d/D drawn uniformly at reset           |
+    | D_range           | (float, float) or None| None         | D (m) drawn uniformly at reset             |
+    | max_episode_time  | float, s              | 20           | internal time limit and bound horizon      |
+    | success_tilt_deg  | float, deg            | 5            | flat enough to count as success            |
+    | render_mode       | str or None           | None         | "rgb_array" or "human"                     |
+
+    Invalid values raise ``ValueError`` naming the argument, its value and the valid range.
+
+    ## Vectorized environment
+
+    ``gym.make_vec("FallingTorus-v0", num_envs=N)`` gives :class:`kkgym.envs.FallingTorusVectorEnv`:
+    one compiled call steps the whole batch (both cores for N ≥ 64), with the same numbers as N
+    single envs seeded seed, seed + 1, ...
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 40}
+
+    def __init__(
+        self,
+        params: TorusParams | str = "default",
+        task: Task | str = Task.LAND_FLAT,
+        control_dt: float = 0.025,
+        substeps: int = 5,
+        release_height: float = 1.0,
+        max_tilt_deg: float = 60.0,
+        max_omega: float = 0.5,
+        max_spin: float = 3.0,
+        max_torque: float | None = None,
+        torque_fraction: float = 0.01,
+        disturbance: float = 0.2,
+        disturbance_tau: float = 0.5,
+        obs_noise: float = 0.0,
+        gamma_range: Range | None = None,
+        eps_range: Range | None = None,
+        D_range: Range | None = None,
+        max_episode_time: float = 20.0,
+        success_tilt_deg: float = 5.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self.config = EnvConfig(
+            params=params, task=task, control_dt=control_dt, substeps=substeps,
+            release_height=release_height, max_tilt_deg=max_tilt_deg, max_omega=max_omega,
+            max_spin=max_spin, max_torque=max_torque, torque_fraction=torque_fraction,
+            disturbance=disturbance, disturbance_tau=disturbance_tau, obs_noise=obs_noise,
+            gamma_range=gamma_range, eps_range=eps_range, D_range=D_range,
+            max_episode_time=max_episode_time, success_tilt_deg=success_tilt_deg,
+            render_mode=render_mode,
+        )
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.control_dt}
+        self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+        high = self.config.observation_bounds()
+        self.observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self._engine = Engine(self.config, 1)
+        self._needs_reset = True
+        self._path: list[NDArray[np.float64]] = []
+        self._record = render_mode is not None or self.config.task is not Task.LAND_FLAT
+        self._renderer: Any = None
+
+    # ----- Gymnasium API ------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[ObsType, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._engine.reset_row(0, self.np_random, options)
+        self._needs_reset = False
+        self._path = [self._engine.buf[0, :N_STATE].copy()] if self._record else []
+        if self.render_mode == "human":
+            self.render()
+        return self._engine.obs[0].copy(), self._info(False, self._engine.buf[0, K.B_Y + 12].item(), 0.0)
+
+    def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step(), and again after an episode ends")
+        a = check_actions(action, (3,))
+        e = self._engine
+        e.step(a.reshape(1, 3))
+        z, t, _, _, _, status = e.buf[0, K.B_Y + 12:K.B_STATUS + 1].tolist()
+        terminated = status == K.LANDED
+        numerical = status == K.NUMERICAL_ERROR
+        timeout = t >= self.config.max_episode_time - 1e-9
+        truncated = (numerical or timeout) and not terminated
+        if self._record:
+            self._path.append(e.buf[0, :N_STATE].copy())
+        done = terminated or truncated
+        info = self._info(done, z, t)
+        if numerical:
+            info["numerical_error"] = True
+        if done:
+            self._needs_reset = True
+        if self.render_mode == "human":
+            self.render()
+        return e.obs[0].copy(), e.terms[0, C.R_TOTAL].item(), terminated, truncated, info
+
+    def _info(self, final: bool, z: float, t_now: float) -> dict[str, Any]:
+        e = self._engine
+        d = e.diag[0].tolist()  # one conversion to Python floats, not one per key
+        t = e.terms[0].tolist()
+        info: dict[str, Any] = {
+            "tilt_deg": math.degrees(d[C.D_TILT]),
+            "height": z,
+            "clearance": d[C.D_CLEARANCE],
+            "time": t_now,
+            "reward_tilt": t[C.R_TILT],
+            "reward_rate": t[C.R_RATE],
+            "reward_effort": t[C.R_EFFORT],
+            "reward_task": t[C.R_TASK],
+            "reward_terminal": t[C.R_TERMINAL],
+        }
+        if final:
+            landed = bool(e.buf[0, K.B_STATUS] == K.LANDED)
+            info["landed"] = landed
+            tilt = math.degrees(d[C.D_TILT])
+            info["success"] = bool(
+                landed and self.config.task is Task.LAND_FLAT
+                and tilt <= self.config.success_tilt_deg
+            )
+            if landed:
+                info["tilt_at_landing_deg"] = tilt
+                info["landing_speed"] = float(d[C.D_SPEED])
+                info["fall_time"] = t_now
+            if self.config.task is not Task.LAND_FLAT:
+                info["regime"] = self._classify().value
+        return info
+
+    def _classify(self) -> Any:
+        from kkgym.envs.regime_info import classify_path
+
+        return classify_path(np.asarray(self._path), self.config.control_dt, self._engine.params[0].D)
+
+    # ----- accessors ----------------------------------------------------------------------------
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """The physical state (13,): U (m/s), Ω (rad/s), q, position (m); see kkgym.physics.state.S."""
+        return self._engine.buf[0, :N_STATE].copy()
+
+    @property
+    def torus(self) -> TorusParams:
+        """The torus of the current episode (after domain randomization)."""
+        return self._engine.params[0]
+
+    @property
+    def dt(self) -> float:
+        """Control step, s (= substeps x integrator substep)."""
+        return self.config.control_dt
+
+    @property
+    def path(self) -> NDArray[np.float64]:
+        """States recorded so far this episode (M, 13) (kept when rendering or on regime tasks)."""
+        return np.asarray(self._path)
+
+    # ----- rendering ----------------------------------------------------------------------------
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from kkgym.envs.rendering import TorusRenderer
+
+            self._renderer = TorusRenderer(human=self.render_mode == "human")
+        frame = self._renderer.draw(
+            self.path if self._path else self.state[None], self.torus, self.config.release_height
+        )
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        s = self.__dict__.copy()
+        s["_renderer"] = None  # matplotlib figures do not pickle; a new one is made on demand
+        return s
+
+
+__all__ = ["RESET_OPTIONS", "FallingTorusEnv", "V_SCALE", "W_SCALE"]

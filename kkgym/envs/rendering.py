@@ -1,0 +1,92 @@
+"""Off-screen (and on-screen) drawing of a falling torus with matplotlib.
+
+Imported lazily by the env, so matplotlib is only needed when rendering
+(``pip install "kkgym[render]"``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.physics.params import TorusParams
+from kkgym.physics.state import rotation_matrix, tilt_of
+
+WIDTH, HEIGHT, DPI = 480, 480, 80
+
+
+def _import_matplotlib(human: bool) -> Any:
+    try:
+        import matplotlib
+
+        if not human:
+            matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+    except ImportError as err:  # pragma: no cover - exercised only without the extra
+        raise ImportError(
+            "rendering needs matplotlib: install the extra with `pip install \"kkgym[render]\"`"
+        ) from err
+    return plt
+
+
+def torus_surface(
+    params: TorusParams, n_major: int = 36, n_minor: int = 12
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Body-frame surface grid of the torus (axis e3), each (n_major, n_minor), m."""
+    u = np.linspace(0.0, 2.0 * math.pi, n_major)
+    v = np.linspace(0.0, 2.0 * math.pi, n_minor)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    rr = params.R + params.r * np.cos(V)
+    return rr * np.cos(U), rr * np.sin(U), params.r * np.sin(V)
+
+
+class TorusRenderer:
+    """Draws the torus in its orientation, its path so far, the bottom and a tilt readout."""
+
+    def __init__(self, human: bool = False) -> None:
+        self.human = human
+        self._plt = _import_matplotlib(human)
+        if human:
+            self._plt.ion()
+        self.fig = self._plt.figure(figsize=(WIDTH / DPI, HEIGHT / DPI), dpi=DPI)
+        self.ax = self.fig.add_subplot(projection="3d")
+
+    def draw(self, path: NDArray[np.float64], params: TorusParams,
+             release_height: float) -> NDArray[np.uint8]:
+        """Render the last state of ``path`` (M, 13) and the path; returns an RGB frame (H, W, 3)."""
+        ax = self.ax
+        ax.cla()
+        y = path[-1]
+        pos = y[10:13]
+        R = rotation_matrix(y[6:10])
+        xs, ys, zs = torus_surface(params)
+        pts = np.stack([xs, ys, zs], axis=-1) @ R.T + pos
+        ax.plot_surface(pts[..., 0], pts[..., 1], pts[..., 2], color="tab:orange",
+                        linewidth=0, antialiased=False, shade=True)
+        ax.plot(path[:, 10], path[:, 11], path[:, 12], color="tab:blue", lw=1.0)
+        # A view box that follows the torus horizontally and shows the full fall height.
+        half = max(4.0 * params.D, 0.5 * float(np.ptp(path[:, 10:12])) + 2.0 * params.D)
+        cx, cy = float(pos[0]), float(pos[1])
+        top = max(release_height, float(path[:, 12].max())) + params.D
+        gx, gy = np.meshgrid([cx - half, cx + half], [cy - half, cy + half])
+        ax.plot_surface(gx, gy, np.zeros_like(gx), color="tan", alpha=0.5)
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
+        ax.set_zlim(0.0, top)
+        ax.set_box_aspect((1.0, 1.0, min(3.0, top / (2.0 * half))))
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        tilt = math.degrees(float(tilt_of(y[6:10])))
+        ax.set_title(f"tilt {tilt:5.1f}°   height {pos[2]:.3f} m")
+        self.fig.canvas.draw()
+        frame = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+        if self.human:
+            self._plt.pause(0.001)
+        return frame
+
+    def close(self) -> None:
+        self._plt.close(self.fig)

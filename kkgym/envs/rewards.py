@@ -1,0 +1,48 @@
+"""Reward definitions of the tasks. The arithmetic lives in :mod:`kkgym.envs.core` (compiled, shared
+by the single and vector env); this module holds the weights and documents every term.
+
+Land flat (``Task.LAND_FLAT``), per control step of length dt (s), with tilt theta (rad):
+
+- ``tilt``     = -w_tilt (1 - cos theta) dt: dense guidance toward flat at every height, so the agent
+  learns to level early rather than at the last instant; (1 - cos) is smooth at 0 and saturates.
+- ``rate``     = -w_rate ((Omega1^2 + Omega2^2) / (5 rad/s)^2) dt: a level torus that still rocks will
+  not be level at contact; this damps the rocking.
+- ``effort``   = -w_effort |a|^2 dt: prefer small torques (a is the clipped action in [-1, 1]^3).
+- ``terminal`` at contact: +landing_bonus if theta <= success_tilt, else
+  -landing_bonus (theta - success_tilt) / (90 deg - success_tilt). This is the objective; the dense
+  terms only shape it (together they are at most ~-1 over a fall, the bonus is 10).
+
+Regime tasks (``ZIGZAG``, ``HELICAL``, ``CHAOTIC``): ``tilt`` becomes a mild penalty on tilt beyond 45
+degrees (so the agent does not simply tumble), ``rate`` is 0, ``effort`` as above, and ``task`` is a
+dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, capped at 1):
+
+- HELICAL: w_lateral * s * dphi/dt * min(|v_h|, 1), dphi the turning of v_h over the step and s the
+  sense of the accumulated turning: steady turning one way while moving sideways.
+- ZIGZAG: w_lateral * (min(|v_along|, 1) - 2 min(|v_across|, 1)) along / across a running principal
+  axis of v_h: back-and-forth motion on one line.
+- CHAOTIC: w_lateral * (min(|v_h|, 1) + 0.2 min(|dphi/dt|, 2)): sideways motion that keeps changing
+  direction; whether it is aperiodic is judged by the classifier (``info["regime"]``) at the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from kkgym.envs.config import Task
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (see the module docstring), per second of simulated time."""
+
+    tilt: float = 2.0
+    rate: float = 0.5
+    effort: float = 0.05
+    landing_bonus: float = 10.0
+    lateral: float = 1.0
+
+    @classmethod
+    def for_task(cls, task: Task) -> RewardWeights:
+        if task is Task.LAND_FLAT:
+            return cls()
+        return cls(tilt=1.0, rate=0.0, effort=0.05, landing_bonus=0.0, lateral=1.0)
