@@ -18,6 +18,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point="kkgym.envs.falling_torus:FallingTorusEnv",
+            vector_entry_point="kkgym.envs.vector:FallingTorusVectorEnv",
             max_episode_steps=steps,
             kwargs={"task": task},
         )

@@ -3,5 +3,6 @@
 from kkgym.envs.config import EnvConfig, Task
 from kkgym.envs.falling_torus import FallingTorusEnv
 from kkgym.envs.rewards import RewardWeights
+from kkgym.envs.vector import FallingTorusVectorEnv
 
-__all__ = ["EnvConfig", "FallingTorusEnv", "RewardWeights", "Task"]
+__all__ = ["EnvConfig", "FallingTorusEnv", "FallingTorusVectorEnv", "RewardWeights", "Task"]

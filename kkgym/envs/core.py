@@ -123,183 +123,180 @@ def _tnormal(key: np.uint64, ctr: np.uint64) -> float:
 
 
 @_jit
-def _observe_row(b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
-                 obs: NDArray[np.float32]) -> None:
-    """Scaled observation of one row (see the env docstring), with truncated Gaussian noise."""
-    qw = b[6]
-    qx = b[7]
-    qy = b[8]
-    qz = b[9]
-    vs = 1.0 / cfg[C_V_SCALE]
-    ws = 1.0 / cfg[C_W_SCALE]
-    o = np.empty(OBS_DIM)
-    o[0] = b[0] * vs
-    o[1] = b[1] * vs
-    o[2] = b[2] * vs
-    o[3] = b[3] * ws
-    o[4] = b[4] * ws
-    o[5] = b[5] * ws
-    # World z and x axes in body coordinates: rows 3 and 1 of R(q). Continuous in q (no sign flips).
-    o[6] = 2.0 * (qx * qz - qw * qy)
-    o[7] = 2.0 * (qy * qz + qw * qx)
-    o[8] = 1.0 - 2.0 * (qx * qx + qy * qy)
-    o[9] = 1.0 - 2.0 * (qy * qy + qz * qz)
-    o[10] = 2.0 * (qx * qy - qw * qz)
-    o[11] = 2.0 * (qx * qz + qw * qy)
-    o[12] = b[12] / cfg[C_Z_SCALE]
-    sig = cfg[C_NOISE]
-    if sig > 0.0:
-        for j in range(OBS_DIM):
-            o[j] += sig * _tnormal(rng[0], rng[1])
-            rng[1] += np.uint64(1)
+def _observe_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64],
+                 rng: NDArray[np.uint64], obs: NDArray[np.float32]) -> None:
+    """Scaled observation of row i (see the env docstring), with truncated Gaussian noise."""
+    qw = b[i, 6]
+    qx = b[i, 7]
+    qy = b[i, 8]
+    qz = b[i, 9]
+    vs = 1.0 / cfg[i, C_V_SCALE]
+    ws = 1.0 / cfg[i, C_W_SCALE]
+    sig = cfg[i, C_NOISE]
+    o = (
+        b[i, 0] * vs, b[i, 1] * vs, b[i, 2] * vs,
+        b[i, 3] * ws, b[i, 4] * ws, b[i, 5] * ws,
+        # World z and x axes in body coordinates: rows 3 and 1 of R(q); continuous in q.
+        2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy),
+        1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+        b[i, 12] / cfg[i, C_Z_SCALE],
+    )
     for j in range(OBS_DIM):
-        obs[j] = o[j]
+        x = o[j]
+        if sig > 0.0:
+            x += sig * _tnormal(rng[i, 0], rng[i, 1])
+            rng[i, 1] += np.uint64(1)
+        obs[i, j] = x
 
 
 @_jit
-def _tilt(b: NDArray[np.float64]) -> float:
-    qx = b[7]
-    qy = b[8]
+def _tilt(b: NDArray[np.float64], i: int) -> float:
+    qx = b[i, 7]
+    qy = b[i, 8]
     c = abs(1.0 - 2.0 * (qx * qx + qy * qy))
     return math.acos(c if c < 1.0 else 1.0)
 
 
 @_jit
-def _world_hvel(b: NDArray[np.float64]) -> tuple[float, float]:
-    """World-frame horizontal velocity (R U)_x, (R U)_y, m/s."""
-    qw = b[6]
-    qx = b[7]
-    qy = b[8]
-    qz = b[9]
-    vx = (1.0 - 2.0 * (qy * qy + qz * qz)) * b[0] + 2.0 * (qx * qy - qw * qz) * b[1] \
-        + 2.0 * (qx * qz + qw * qy) * b[2]
-    vy = 2.0 * (qx * qy + qw * qz) * b[0] + (1.0 - 2.0 * (qx * qx + qz * qz)) * b[1] \
-        + 2.0 * (qy * qz - qw * qx) * b[2]
+def _world_hvel(b: NDArray[np.float64], i: int) -> tuple[float, float]:
+    """World-frame horizontal velocity (R U)_x, (R U)_y of row i, m/s."""
+    qw = b[i, 6]
+    qx = b[i, 7]
+    qy = b[i, 8]
+    qz = b[i, 9]
+    v1 = b[i, 0]
+    v2 = b[i, 1]
+    v3 = b[i, 2]
+    vx = (1.0 - 2.0 * (qy * qy + qz * qz)) * v1 + 2.0 * (qx * qy - qw * qz) * v2 \
+        + 2.0 * (qx * qz + qw * qy) * v3
+    vy = 2.0 * (qx * qy + qw * qz) * v1 + (1.0 - 2.0 * (qx * qx + qz * qz)) * v2 \
+        + 2.0 * (qy * qz - qw * qx) * v3
     return vx, vy
 
 
 @_jit
-def reset_row(b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDArray[np.uint64],
               work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
-    """Start an episode in a row whose state, params and rng key are already set."""
-    sig = cfg[C_OU_SIGMA]
+    """Start an episode in row i, whose state, params and rng key are already set."""
+    sig = cfg[i, C_OU_SIGMA]
     for j in range(3):
-        work[W_OU + j] = sig * _tnormal(rng[0], rng[1])
-        rng[1] += np.uint64(1)
-    vx, vy = _world_hvel(b)
-    work[W_UH] = vx
-    work[W_UH + 1] = vy
-    work[W_TURN] = 0.0
-    work[W_SIGNFLIPS] = 0.0
-    work[W_AXIS] = 0.0
-    work[W_AXIS + 1] = 0.0
-    b[K.B_T] = 0.0
-    b[K.B_STATUS] = K.FLYING
+        work[i, W_OU + j] = sig * _tnormal(rng[i, 0], rng[i, 1])
+        rng[i, 1] += np.uint64(1)
+    vx, vy = _world_hvel(b, i)
+    work[i, W_UH] = vx
+    work[i, W_UH + 1] = vy
+    work[i, W_TURN] = 0.0
+    work[i, W_SIGNFLIPS] = 0.0
+    work[i, W_AXIS] = 0.0
+    work[i, W_AXIS + 1] = 0.0
+    b[i, K.B_T] = 0.0
+    b[i, K.B_STATUS] = K.FLYING
     for j in range(3):
-        b[K.B_U + j] = 0.0
-    _observe_row(b, cfg, rng, obs)
+        b[i, K.B_U + j] = 0.0
+    _observe_row(b, i, cfg, rng, obs)
 
 
 @_jit
-def _step_row(b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArray[np.float64],
+def _step_row(i: int, b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArray[np.float64],
               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
               terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
-    tmax = cfg[C_MAX_TORQUE]
+    tmax = cfg[i, C_MAX_TORQUE]
     effort = 0.0
     for j in range(3):
-        aj = _clip(float(a[j]), 1.0)
+        aj = _clip(float(a[i, j]), 1.0)
         effort += aj * aj
-        b[K.B_U + j] = aj * tmax + work[W_OU + j]
-    K._advance_row(b, cfg[C_H], int(cfg[C_NSUB]), True)
+        b[i, K.B_U + j] = aj * tmax + work[i, W_OU + j]
+    K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
 
     # Disturbance: exact OU update over one control step, truncated like its stationary law.
-    dec = cfg[C_OU_DECAY]
-    sig = cfg[C_OU_SIGMA]
+    dec = cfg[i, C_OU_DECAY]
+    sig = cfg[i, C_OU_SIGMA]
     kick = sig * math.sqrt(1.0 - dec * dec)
     lim = NOISE_CLIP * sig
     for j in range(3):
-        work[W_OU + j] = _clip(work[W_OU + j] * dec + kick * normal(rng[0], rng[1]), lim)
-        rng[1] += np.uint64(1)
+        work[i, W_OU + j] = _clip(work[i, W_OU + j] * dec + kick * normal(rng[i, 0], rng[i, 1]), lim)
+        rng[i, 1] += np.uint64(1)
 
-    _observe_row(b, cfg, rng, obs)
+    _observe_row(b, i, cfg, rng, obs)
 
-    tilt = _tilt(b)
-    speed = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-    vx, vy = _world_hvel(b)
+    tilt = _tilt(b, i)
+    speed = math.sqrt(b[i, 0] * b[i, 0] + b[i, 1] * b[i, 1] + b[i, 2] * b[i, 2])
+    vx, vy = _world_hvel(b, i)
     hspeed = math.sqrt(vx * vx + vy * vy)
-    diag[D_TILT] = tilt
-    diag[D_CLEARANCE] = K.clearance(b[:N_STATE], b[K.B_P:])
-    diag[D_SPEED] = speed
-    diag[D_HSPEED] = hspeed
-    diag[D_EFFORT] = effort
+    diag[i, D_TILT] = tilt
+    diag[i, D_CLEARANCE] = K.row_clearance(b, i)
+    diag[i, D_SPEED] = speed
+    diag[i, D_HSPEED] = hspeed
+    diag[i, D_EFFORT] = effort
 
-    dt = cfg[C_DT]
-    w12 = (b[3] * b[3] + b[4] * b[4]) / (cfg[C_W_SCALE] * cfg[C_W_SCALE])
-    task = int(cfg[C_TASK])
+    dt = cfg[i, C_DT]
+    wsc = cfg[i, C_W_SCALE]
+    w12 = (b[i, 3] * b[i, 3] + b[i, 4] * b[i, 4]) / (wsc * wsc)
+    task = int(cfg[i, C_TASK])
     r_task = 0.0
     if task == TASK_LAND_FLAT:
-        r_tilt = -cfg[C_W_TILT] * (1.0 - math.cos(tilt)) * dt
-        r_rate = -cfg[C_W_RATE] * w12 * dt
+        r_tilt = -cfg[i, C_W_TILT] * (1.0 - math.cos(tilt)) * dt
+        r_rate = -cfg[i, C_W_RATE] * w12 * dt
     else:
         # Regime tasks: keep the torus from tumbling (a mild tilt penalty past 45 degrees).
-        r_tilt = -cfg[C_W_TILT] * max(0.0, tilt - 0.25 * math.pi) * dt
+        r_tilt = -cfg[i, C_W_TILT] * max(0.0, tilt - 0.25 * math.pi) * dt
         r_rate = 0.0
-        r_task = _regime_reward(task, vx, vy, cfg, work) * dt
-    work[W_UH] = vx
-    work[W_UH + 1] = vy
-    r_eff = -cfg[C_W_EFFORT] * effort * dt
+        r_task = _regime_reward(task, vx, vy, cfg, work, i) * dt
+    work[i, W_UH] = vx
+    work[i, W_UH + 1] = vy
+    r_eff = -cfg[i, C_W_EFFORT] * effort * dt
     r_term = 0.0
-    if b[K.B_STATUS] == K.LANDED and task == TASK_LAND_FLAT:
-        if tilt <= cfg[C_SUCCESS_TILT]:
-            r_term = cfg[C_BONUS]
+    if b[i, K.B_STATUS] == K.LANDED and task == TASK_LAND_FLAT:
+        st = cfg[i, C_SUCCESS_TILT]
+        if tilt <= st:
+            r_term = cfg[i, C_BONUS]
         else:
             # Worse the further from flat: -bonus at edge-on.
-            r_term = -cfg[C_BONUS] * (tilt - cfg[C_SUCCESS_TILT]) / (0.5 * math.pi - cfg[C_SUCCESS_TILT])
-    terms[R_TILT] = r_tilt
-    terms[R_RATE] = r_rate
-    terms[R_EFFORT] = r_eff
-    terms[R_TASK] = r_task
-    terms[R_TERMINAL] = r_term
-    terms[R_TOTAL] = r_tilt + r_rate + r_eff + r_task + r_term
+            r_term = -cfg[i, C_BONUS] * (tilt - st) / (0.5 * math.pi - st)
+    terms[i, R_TILT] = r_tilt
+    terms[i, R_RATE] = r_rate
+    terms[i, R_EFFORT] = r_eff
+    terms[i, R_TASK] = r_task
+    terms[i, R_TERMINAL] = r_term
+    terms[i, R_TOTAL] = r_tilt + r_rate + r_eff + r_task + r_term
 
 
 @_jit
 def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
-                   work: NDArray[np.float64]) -> float:
+                   work: NDArray[np.float64], i: int) -> float:
     """Dense per-second reward of the regime tasks (see kkgym.envs.rewards for the definitions)."""
-    px = work[W_UH]
-    py = work[W_UH + 1]
-    vref = cfg[C_V_SCALE]
+    px = work[i, W_UH]
+    py = work[i, W_UH + 1]
+    vref = cfg[i, C_V_SCALE]
+    dt = cfg[i, C_DT]
+    wl = cfg[i, C_W_LATERAL]
     # Turning of the horizontal velocity over the step, in (-pi, pi].
-    cross = px * vy - py * vx
-    dotp = px * vx + py * vy
-    dphi = math.atan2(cross, dotp) if (px * px + py * py) > 0.0 and (vx * vx + vy * vy) > 0.0 else 0.0
-    h2 = (vx * vx + vy * vy) / (vref * vref)
-    h = math.sqrt(h2)
+    moving = (px * px + py * py) > 0.0 and (vx * vx + vy * vy) > 0.0
+    dphi = math.atan2(px * vy - py * vx, px * vx + py * vy) if moving else 0.0
+    h = math.sqrt(vx * vx + vy * vy) / vref
     if task == TASK_HELICAL:
-        # Steady turning one way while moving sideways: reward the signed turning rate times the
-        # horizontal speed, in the sense chosen by the first sustained turn.
-        work[W_TURN] += dphi
-        sense = 1.0 if work[W_TURN] >= 0.0 else -1.0
-        return cfg[C_W_LATERAL] * sense * dphi / cfg[C_DT] * min(h, 1.0)
+        # Steady turning one way while moving sideways: the signed turning rate times the horizontal
+        # speed, in the sense of the accumulated turning so far.
+        work[i, W_TURN] += dphi
+        sense = 1.0 if work[i, W_TURN] >= 0.0 else -1.0
+        return wl * sense * dphi / dt * min(h, 1.0)
     if task == TASK_ZIGZAG:
-        # Planar oscillation: reward lateral speed along a running principal axis, and penalise speed
-        # across it. The axis is the running mean of the outer product of the horizontal velocity's
-        # direction (its leading eigenvector), kept as a doubled-angle unit vector.
-        if h > 1e-9:
-            c2 = (vx * vx - vy * vy) / (vx * vx + vy * vy)
-            s2 = 2.0 * vx * vy / (vx * vx + vy * vy)
-            work[W_AXIS] = 0.98 * work[W_AXIS] + 0.02 * c2
-            work[W_AXIS + 1] = 0.98 * work[W_AXIS + 1] + 0.02 * s2
-        ang = 0.5 * math.atan2(work[W_AXIS + 1], work[W_AXIS])
+        # Planar oscillation: lateral speed along a running principal axis, minus twice the speed
+        # across it. The axis is the leading eigenvector of the running mean of the outer product of
+        # the velocity direction, kept as a doubled-angle vector.
+        n2 = vx * vx + vy * vy
+        if n2 > 0.0:
+            work[i, W_AXIS] = 0.98 * work[i, W_AXIS] + 0.02 * (vx * vx - vy * vy) / n2
+            work[i, W_AXIS + 1] = 0.98 * work[i, W_AXIS + 1] + 0.02 * 2.0 * vx * vy / n2
+        ang = 0.5 * math.atan2(work[i, W_AXIS + 1], work[i, W_AXIS])
         ex = math.cos(ang)
         ey = math.sin(ang)
         along = (vx * ex + vy * ey) / vref
         across = (-vx * ey + vy * ex) / vref
-        return cfg[C_W_LATERAL] * (min(abs(along), 1.0) - 2.0 * min(abs(across), 1.0))
-    # CHAOTIC: reward lateral speed and irregular turning (both senses), so the path keeps changing
-    # direction without settling into a cycle; the classifier judges aperiodicity at the end.
-    return cfg[C_W_LATERAL] * (min(h, 1.0) + 0.2 * min(abs(dphi) / cfg[C_DT], 2.0))
+        return wl * (min(abs(along), 1.0) - 2.0 * min(abs(across), 1.0))
+    # CHAOTIC: sideways motion that keeps changing direction (either sense); whether it is aperiodic
+    # is judged by the classifier (info["regime"]) at the end.
+    return wl * (min(h, 1.0) + 0.2 * min(abs(dphi) / dt, 2.0))
 
 
 @_jit
@@ -324,7 +321,7 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
         return False
     for i in range(b.shape[0]):
         if b[i, K.B_STATUS] == K.FLYING:
-            _step_row(b[i], actions[i], cfg[i], rng[i], work[i], obs[i], terms[i], diag[i])
+            _step_row(i, b, actions, cfg, rng, work, obs, terms, diag)
     return True
 
 
@@ -336,7 +333,7 @@ def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
     """:func:`step_batch` with rows shared among threads: the same per-row code and numbers."""
     for i in nb.prange(b.shape[0]):
         if b[i, K.B_STATUS] == K.FLYING:
-            _step_row(b[i], actions[i], cfg[i], rng[i], work[i], obs[i], terms[i], diag[i])
+            _step_row(i, b, actions, cfg, rng, work, obs, terms, diag)
 
 
 @_jit
@@ -344,8 +341,7 @@ def reset_rows(rows: NDArray[np.int64], b: NDArray[np.float64], cfg: NDArray[np.
                rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
     """:func:`reset_row` for the listed rows."""
     for k in range(rows.shape[0]):
-        i = rows[k]
-        reset_row(b[i], cfg[i], rng[i], work[i], obs[i])
+        reset_row(b, rows[k], cfg, rng, work, obs)
 
 
 _FAST: dict[str, object] = {}

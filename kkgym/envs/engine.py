@@ -20,7 +20,7 @@ from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Task
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
-from kkgym.physics.state import N_STATE, make_state, quat_from_tilt
+from kkgym.physics.state import N_STATE
 
 TASK_IDS = {
     Task.LAND_FLAT: C.TASK_LAND_FLAT,
@@ -64,11 +64,24 @@ def config_vector(config: EnvConfig, weights: RewardWeights) -> NDArray[np.float
     return c
 
 
-def _vec3(name: str, value: Any) -> NDArray[np.float64]:
-    v = np.asarray(value, dtype=np.float64)
+def _vec3(name: str, value: Any) -> tuple[float, float, float]:
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        v = np.full(1, np.nan)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"options[{name!r}] must be 3 finite numbers, got {value!r}")
-    return v
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, float, float, float]:
+    """:func:`kkgym.physics.state.quat_from_tilt` in plain floats (resets are a hot path in the
+    vector env): q = q_z(azimuth) (x) q_y(tilt) (x) q_z(spin_angle)."""
+    ca, sa = math.cos(0.5 * azimuth), math.sin(0.5 * azimuth)
+    ct, st = math.cos(0.5 * tilt), math.sin(0.5 * tilt)
+    cs, ss = math.cos(0.5 * spin_angle), math.sin(0.5 * spin_angle)
+    w, x, y, z = ca * ct, -sa * st, ca * st, sa * ct
+    return (w * cs - z * ss, x * cs + y * ss, y * cs - x * ss, w * ss + z * cs)
 
 
 def _angle(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
@@ -120,8 +133,8 @@ class Engine:
             )
         # The draws happen in a fixed order whatever the options, so an option changes only itself.
         params = cfgn.sample_params(gen)
-        u = gen.random(6)
-        key = gen.integers(0, 2**63 - 1, dtype=np.int64)
+        u = gen.random(6).tolist()
+        key = int(gen.integers(0, 2**63 - 1, dtype=np.int64))
         if "params" in opts:
             params = opts["params"]
             if not isinstance(params, TorusParams):
@@ -131,8 +144,8 @@ class Engine:
         spin_angle = 2.0 * math.pi * u[2]
         r = cfgn.max_omega * math.sqrt(u[3])
         phi = 2.0 * math.pi * u[4]
-        omega = np.array([r * math.cos(phi), r * math.sin(phi), cfgn.max_spin * (2.0 * u[5] - 1.0)])
-        velocity = np.zeros(3)
+        omega: Any = (r * math.cos(phi), r * math.sin(phi), cfgn.max_spin * (2.0 * u[5] - 1.0))
+        velocity: Any = (0.0, 0.0, 0.0)
         height = cfgn.release_height
         if "tilt_deg" in opts:
             tilt = math.radians(_angle("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
@@ -146,27 +159,25 @@ class Engine:
             velocity = _vec3("velocity", opts["velocity"])
         if "height" in opts:
             height = _angle("height", opts["height"], 0.0)
-        y = make_state(velocity, omega, quat_from_tilt(tilt, azimuth, spin_angle), (0.0, 0.0, height))
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
-        b = self.buf[i]
-        b[K.B_Y:K.B_Y + N_STATE] = y
-        b[K.B_P:] = packed
-        if not K.clearance(b[:N_STATE], b[K.B_P:]) > 0.0:
+        b = self.buf
+        b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)
+        b[i, K.B_Y + 6:K.B_Y + 10] = tilt_quat(tilt, azimuth, spin_angle)
+        b[i, K.B_Y + 10:K.B_Y + 13] = (0.0, 0.0, height)
+        b[i, K.B_P:] = packed
+        clearance = K.row_clearance(b, i)
+        if not clearance > 0.0:
             raise ValueError(
                 f"the torus must start above the bottom: height {height!r} m with tilt "
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
         self.params[i] = params
-        self.rng[i, 0] = np.uint64(int(key))
+        self.rng[i, 0] = key
         self.rng[i, 1] = 0
         self.steps[i] = 0
         self.terms[i] = 0.0
-        C.reset_row(b, self.cfg[i], self.rng[i], self.work[i], self.obs[i])
-        self.diag[i, C.D_TILT] = tilt
-        self.diag[i, C.D_CLEARANCE] = K.clearance(b[:N_STATE], b[K.B_P:])
-        self.diag[i, C.D_SPEED] = float(np.linalg.norm(velocity))
-        self.diag[i, C.D_HSPEED] = 0.0
-        self.diag[i, C.D_EFFORT] = 0.0
+        C.reset_row(self.buf, i, self.cfg, self.rng, self.work, self.obs)
+        self.diag[i] = (tilt, clearance, math.sqrt(sum(x * x for x in velocity)), 0.0, 0.0)
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: NDArray[np.float32]) -> None:

@@ -24,6 +24,7 @@ from kkgym.physics.params import N_PARAMS, P
 from kkgym.physics.state import N_STATE, S
 
 Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
+ParamVec = tuple[float, ...]  # N_PARAMS floats, indices P
 
 #: Status codes written by :func:`advance`.
 FLYING = 0
@@ -193,34 +194,40 @@ def clearance(y: NDArray[np.float64], p: NDArray[np.float64]) -> float:
 
 
 @_jit_inline
-def _subdivision(y: Vec, p: NDArray[np.float64], h: float) -> int:
+def _rate_coefficients(p: ParamVec) -> tuple[float, float, float, float]:
+    """Constants of :func:`_subdivision`'s rate bound, hoisted out of the substep loop."""
+    mmin = p[_GAMMA] + 0.5
+    return (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1], p[_C1] * p[_INV_I1] + p[_C3] * p[_INV_I3],
+            2.0 * p[_DAX] / mmin, 4.0 * p[_DIP] / mmin)
+
+
+@_jit_inline
+def _subdivision(y: Vec, rc: tuple[float, float, float, float], h: float) -> int:
     """How many RK4 steps one substep h needs so that no rate times the step exceeds STEP_ANGLE.
 
-    Rates: the rotation |Omega| (and the precession it drives), the viscous decay rates c1/I1 and
-    c3/I3, and the linearised drag rate. For the default torus below ~40 rad/s of spin this is 1, so
-    the default path is plain fixed-step RK4. MAX_SUBDIVISION + 1 means too many (or NaN).
+    The rate bound adds the rotation |Omega| (times 1 + |kappa| for the precession it drives), the
+    viscous decay rates c1/I1 + c3/I3 and the linearised drag rate; 1-norms stand in for 2-norms
+    (a bound within sqrt(3), and no square roots on the hot path). For the default torus this is 1
+    up to about 25 rad/s of spin, so the default path is plain fixed-step RK4. MAX_SUBDIVISION + 1
+    means too many (or NaN).
     """
-    w = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
-    sip = math.sqrt(y[0] * y[0] + y[1] * y[1])
-    rate = (
-        w * (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1])
-        + p[_C1] * p[_INV_I1]
-        + p[_C3] * p[_INV_I3]
-        + 2.0 * (p[_DAX] * abs(y[2]) + 2.0 * p[_DIP] * sip) / (p[_GAMMA] + 0.5)
-    )
-    x = rate * h / STEP_ANGLE
+    w = abs(y[3]) + abs(y[4]) + abs(y[5])
+    rate = w * rc[0] + rc[1] + rc[2] * abs(y[2]) + rc[3] * (abs(y[0]) + abs(y[1]))
+    x = rate * h * (1.0 / STEP_ANGLE)
+    if x <= 1.0:
+        return 1
     if not x < MAX_SUBDIVISION:
         return MAX_SUBDIVISION + 1
-    k = int(math.ceil(x))
-    return k if k > 1 else 1
+    return int(math.ceil(x))
 
 
 @_jit_inline
 def _finite(y: Vec) -> bool:
-    s = 0.0
-    for j in range(N_STATE):
-        s += y[j] * 0.0  # inf * 0 and nan * 0 are nan; finite * 0 is 0
-    return s == 0.0
+    # inf * 0 and nan * 0 are nan, finite * 0 is 0; a tree of sums keeps the dependency chain short.
+    a = (y[0] * 0.0 + y[1] * 0.0) + (y[2] * 0.0 + y[3] * 0.0)
+    b = (y[4] * 0.0 + y[5] * 0.0) + (y[6] * 0.0 + y[7] * 0.0)
+    c = (y[8] * 0.0 + y[9] * 0.0) + (y[10] * 0.0 + y[11] * 0.0)
+    return (a + b) + (c + y[12] * 0.0) == 0.0
 
 
 # ----- the batch buffer ----------------------------------------------------------------------------
@@ -232,30 +239,54 @@ B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 colum
 B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
 B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
 B_WIDTH = B_P + N_PARAMS
+if N_PARAMS != 17:  # load_params below spells out each column
+    raise ImportError(f"kernel.load_params is written for 17 parameters, the layout has {N_PARAMS}")
+
+
+@_jit_inline
+def _load_row(b: NDArray[np.float64], i: int) -> Vec:
+    return (b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5], b[i, 6], b[i, 7], b[i, 8],
+            b[i, 9], b[i, 10], b[i, 11], b[i, 12])
+
+
+@_jit_inline
+def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
+    """Row i's packed parameters as a tuple: the hot loop reads no array, and creates no view
+    (views touch a shared reference count, which threads then fight over)."""
+    o = B_P
+    return (b[i, o], b[i, o + 1], b[i, o + 2], b[i, o + 3], b[i, o + 4], b[i, o + 5], b[i, o + 6],
+            b[i, o + 7], b[i, o + 8], b[i, o + 9], b[i, o + 10], b[i, o + 11], b[i, o + 12],
+            b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16])
 
 
 @_jit
-def _advance_row(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
-    """Advance one buffer row (B_WIDTH,) in place by nsub substeps of h, or until contact."""
-    p = b[B_P:]
-    u0 = b[B_U]
-    u1 = b[B_U + 1]
-    u2 = b[B_U + 2]
-    t = b[B_T]
-    v = _load(b)
+def row_clearance(b: NDArray[np.float64], i: int) -> float:
+    """:func:`clearance` of row i of a batch buffer, m."""
+    return _clearance(_load_row(b, i), load_params(b, i))
+
+
+@_jit
+def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool) -> None:
+    """Advance row i of a batch buffer in place by nsub substeps of h, or until contact."""
+    p = load_params(b, i)
+    u0 = b[i, B_U]
+    u1 = b[i, B_U + 1]
+    u2 = b[i, B_U + 2]
+    t = b[i, B_T]
+    v = _load_row(b, i)
+    rc = _rate_coefficients(p)
     status = FLYING
+    # The lowest point is at least z - R - r above the bottom: far from it, skip the exact test.
+    near = p[_R] + p[_r]
     for _ in range(nsub):
-        k = _subdivision(v, p, h)
+        k = _subdivision(v, rc, h)
         if k > MAX_SUBDIVISION:
             status = NUMERICAL_ERROR
             break
         hk = h / k
         for _i in range(k):
             vn = _rk4(t, v, p, u0, u1, u2, hk)
-            if not _finite(vn):
-                status = NUMERICAL_ERROR
-                break
-            if land and _clearance(vn, p) <= 0.0:
+            if land and vn[12] <= near and _clearance(vn, p) <= 0.0:
                 # Contact inside this step: bisect on the step length, from the state before it.
                 lo = 0.0
                 hi = hk
@@ -275,9 +306,15 @@ def _advance_row(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> Non
             t += hk
         if status != FLYING:
             break
-    _store(v, b)
-    b[B_T] = t
-    b[B_STATUS] = status
+    # Non-finite values propagate through every later stage, so one test per call suffices; the row
+    # then keeps the state it had when the call began.
+    if status == NUMERICAL_ERROR or not _finite(v):
+        b[i, B_STATUS] = NUMERICAL_ERROR
+        return
+    for j in range(N_STATE):
+        b[i, j] = v[j]
+    b[i, B_T] = t
+    b[i, B_STATUS] = status
 
 
 @_jit
@@ -286,12 +323,13 @@ def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
 
     Rows whose status is not FLYING on entry are left alone. A row that touches the bottom (when
     ``land``) stops at the contact state and time with status LANDED; one whose state turns
-    non-finite, or would need more than MAX_SUBDIVISION steps per substep, keeps its last finite state
-    with NUMERICAL_ERROR. N = 1 is the single-state case: the same code.
+    non-finite, or would need more than MAX_SUBDIVISION steps per substep, gets NUMERICAL_ERROR and
+    keeps the state and time it had when the call began. N = 1 is the single-state case: the same
+    code.
     """
     for i in range(b.shape[0]):
         if b[i, B_STATUS] == FLYING:
-            _advance_row(b[i], h, nsub, land)
+            advance_row(b, i, h, nsub, land)
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
@@ -299,7 +337,7 @@ def advance_parallel(b: NDArray[np.float64], h: float, nsub: int, land: bool) ->
     """:func:`advance` with the rows shared among threads: same per-row code, same numbers."""
     for i in nb.prange(b.shape[0]):
         if b[i, B_STATUS] == FLYING:
-            _advance_row(b[i], h, nsub, land)
+            advance_row(b, i, h, nsub, land)
 
 
 def new_buffer(n: int) -> NDArray[np.float64]:

@@ -1,0 +1,233 @@
+"""FallingTorusVectorEnv: N falling tori stepped by one compiled call (gymnasium.vector.VectorEnv)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from kkgym.envs import core as C
+from kkgym.envs.config import OBS_DIM, EnvConfig, Task
+from kkgym.envs.engine import Engine
+from kkgym.physics import kernel as K
+from kkgym.physics.state import N_STATE
+
+_PER_STEP_INFO = ("tilt_deg", "height", "clearance", "time", "reward_tilt", "reward_rate",
+                  "reward_effort", "reward_task", "reward_terminal")
+
+
+class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
+    """A batch of ``num_envs`` :class:`~kkgym.envs.FallingTorusEnv` episodes, stepped together.
+
+    Takes every argument of the single env, plus ``num_envs``, ``max_episode_steps`` (truncation,
+    passed by ``gym.make_vec`` from the registration) and ``autoreset_mode`` (NEXT_STEP, the
+    Gymnasium default, or SAME_STEP; declared in ``metadata["autoreset_mode"]``).
+
+    Row i seeded with ``seed + i`` produces exactly the numbers of a single env reset with
+    ``seed + i`` and given the same actions (the step is one compiled function over rows; a single env
+    is a batch of one). ``infos`` follows Gymnasium's vector convention: an array per key with a
+    boolean ``_key`` mask; the end-of-episode keys (``success``, ``tilt_at_landing_deg``,
+    ``landing_speed``, ``fall_time``, ``numerical_error``, ``regime``) are set only where an episode
+    ended. With SAME_STEP, the last observation of an ended episode is in ``infos["final_obs"]``.
+    """
+
+    metadata: dict[str, Any] = {
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 800,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **env_kwargs: Any,
+    ) -> None:
+        if "render_mode" in env_kwargs and env_kwargs["render_mode"] is not None:
+            raise ValueError(
+                f"render_mode must be None for the vector env (render a single env instead), "
+                f"got {env_kwargs['render_mode']!r}"
+            )
+        env_kwargs.pop("render_mode", None)
+        self.config = EnvConfig(**env_kwargs)
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(
+                f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
+            ) from None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}")
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode,
+                         "render_fps": 1.0 / self.config.control_dt}
+        self.max_episode_steps = max_episode_steps
+        self._engine = Engine(self.config, num_envs)
+        self.num_envs = self._engine.n
+        self.render_mode = None
+        high = self.config.observation_bounds()
+        self.single_observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
+        self._done = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+        self._record = self.config.task is not Task.LAND_FLAT
+        self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
+
+    # ----- reset --------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None,
+        options: Mapping[str, Any] | None = None,
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Reset all rows, or those in ``options["reset_mask"]``. ``seed``: an int s seeds row i with
+        s + i (as Gymnasium's vector envs do); a list gives one seed (or None) per row."""
+        opts = dict(options or {})
+        mask = opts.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(self.num_envs)
+        else:
+            m = np.asarray(mask)
+            if m.shape != (self.num_envs,) or m.dtype != np.bool_:
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+            rows = np.flatnonzero(m)
+        if seed is not None:
+            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+                seeds: list[int | None] = [int(seed) + i for i in range(self.num_envs)]
+            else:
+                seeds = list(seed)
+                if len(seeds) != self.num_envs:
+                    raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+            for i in rows:
+                if seeds[i] is not None:
+                    self._gens[i] = np.random.default_rng(seeds[i])
+        for i in rows:
+            self._reset_row(int(i), opts)
+        self._done[rows] = False
+        self._started = True
+        return self._engine.obs.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
+
+    def _reset_row(self, i: int, opts: Mapping[str, Any] | None) -> None:
+        self._engine.reset_row(i, self._gens[i], opts)
+        if self._record:
+            self._paths[i] = [self._engine.buf[i, :N_STATE].copy()]
+
+    # ----- step ---------------------------------------------------------------------------------
+    def step(self, actions: Any) -> tuple[
+        NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]
+    ]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        e = self._engine
+        a = np.asarray(actions, dtype=np.float64) if not (
+            isinstance(actions, np.ndarray) and actions.dtype == np.float32) else actions
+        if a.shape != (self.num_envs, 3):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 3), got {np.shape(actions)}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"actions must be finite (NaN and inf are rejected), got {actions!r}")
+        a32 = np.ascontiguousarray(np.clip(a, -1.0, 1.0), dtype=np.float32)
+
+        restart = self._done.copy() if self.autoreset_mode is AutoresetMode.NEXT_STEP else None
+        if restart is not None and restart.any():
+            # NEXT_STEP: rows that ended last step are reset now instead of stepped; freeze them
+            # during the batch step by marking them not FLYING.
+            e.buf[restart, K.B_STATUS] = K.LANDED
+        e.step(a32)
+        if restart is not None and restart.any():
+            for i in np.flatnonzero(restart):
+                self._reset_row(int(i), None)
+
+        status = e.buf[:, K.B_STATUS]
+        stepped = ~restart if restart is not None else np.ones(self.num_envs, dtype=bool)
+        terminated = (status == K.LANDED) & stepped
+        numerical = (status == K.NUMERICAL_ERROR) & stepped
+        timeout = e.buf[:, K.B_T] >= self.config.max_episode_time - 1e-9
+        if self.max_episode_steps is not None:
+            timeout |= e.steps >= self.max_episode_steps
+        truncated = (numerical | timeout) & stepped & ~terminated
+        rewards = np.where(stepped, e.terms[:, C.R_TOTAL], 0.0)
+        if self._record:
+            for i in np.flatnonzero(stepped):
+                self._paths[i].append(e.buf[i, :N_STATE].copy())
+        done = terminated | truncated
+        infos = self._infos(done, numerical)
+        obs = e.obs.copy()
+        if self.autoreset_mode is AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
+            infos["_final_obs"] = done.copy()
+            for i in np.flatnonzero(done):
+                self._reset_row(int(i), None)
+            obs = e.obs.copy()
+            self._done[:] = False
+        else:
+            self._done = done
+        return obs, rewards, terminated, truncated, infos
+
+    def _infos(self, done: NDArray[np.bool_], numerical: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+        e = self._engine
+        d = e.diag
+        t = e.terms
+        n = self.num_envs
+        ones = np.ones(n, dtype=bool)
+        infos: dict[str, Any] = {
+            "tilt_deg": np.degrees(d[:, C.D_TILT]),
+            "height": e.buf[:, K.B_Y + 12].copy(),
+            "clearance": d[:, C.D_CLEARANCE].copy(),
+            "time": e.buf[:, K.B_T].copy(),
+            "reward_tilt": t[:, C.R_TILT].copy(),
+            "reward_rate": t[:, C.R_RATE].copy(),
+            "reward_effort": t[:, C.R_EFFORT].copy(),
+            "reward_task": t[:, C.R_TASK].copy(),
+            "reward_terminal": t[:, C.R_TERMINAL].copy(),
+        }
+        for k in _PER_STEP_INFO:
+            infos["_" + k] = ones
+        if done.any():
+            landed = (e.buf[:, K.B_STATUS] == K.LANDED) & done
+            tilt = np.degrees(d[:, C.D_TILT])
+            is_flat = self.config.task is Task.LAND_FLAT
+            infos["landed"] = landed
+            infos["_landed"] = done.copy()
+            infos["success"] = landed & is_flat & (tilt <= self.config.success_tilt_deg)
+            infos["_success"] = done.copy()
+            infos["tilt_at_landing_deg"] = np.where(landed, tilt, 0.0)
+            infos["_tilt_at_landing_deg"] = landed
+            infos["landing_speed"] = np.where(landed, d[:, C.D_SPEED], 0.0)
+            infos["_landing_speed"] = landed
+            infos["fall_time"] = np.where(landed, e.buf[:, K.B_T], 0.0)
+            infos["_fall_time"] = landed
+            if numerical is not None and (numerical & done).any():
+                infos["numerical_error"] = numerical & done
+                infos["_numerical_error"] = numerical & done
+            if self._record:
+                from kkgym.envs.regime_info import classify_path
+
+                regimes = np.full(n, "", dtype=object)
+                for i in np.flatnonzero(done):
+                    regimes[i] = classify_path(
+                        np.asarray(self._paths[i]), self.config.control_dt, e.params[i].D
+                    ).value
+                infos["regime"] = regimes
+                infos["_regime"] = done.copy()
+        return infos
+
+    # ----- accessors ----------------------------------------------------------------------------
+    @property
+    def states(self) -> NDArray[np.float64]:
+        """Physical states (num_envs, 13); see kkgym.physics.state.S."""
+        return self._engine.buf[:, :N_STATE].copy()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass
