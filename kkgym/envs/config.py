@@ -232,13 +232,12 @@ class EnvConfig:
         """
         t = self.max_episode_time + self.control_dt
         u_max = math.sqrt(3.0) * self.torque_bound * (1.0 + NOISE_CLIP * self.disturbance)
-        w0 = math.hypot(self.max_omega, self.max_spin)
+        w0 = self.omega0_bound
         v_max = 0.0
         w_max = 0.0
         for c in self.corner_params():
-            a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
-            v_max = max(v_max, a * t)
-            i_min, i_max = min(c.I1, c.I3), max(c.I1, c.I3)
+            a, i_min, i_max = _bound_terms(c)
+            v_max = max(v_max, V0_BOUND + a * t)
             w_max = max(w_max, math.sqrt(i_max / i_min) * w0 + u_max * t / i_min)
         noise = NOISE_CLIP * self.obs_noise
         z_max = (self.release_height + v_max * t) / self.release_height
@@ -249,6 +248,39 @@ class EnvConfig:
         hi[12] = z_max
         hi = hi * (1.0 + 1e-6) + noise + 1e-6
         return hi.astype(np.float32)
+
+
+    @property
+    def omega0_bound(self) -> float:
+        """Largest initial |Omega| the bounds allow (random draws and reset options), rad/s."""
+        return math.hypot(self.max_omega, self.max_spin)
+
+    def check_episode_params(self, params: TorusParams) -> None:
+        """Raise ValueError if a torus given in ``reset(options=...)`` could leave the observation
+        bounds (they were derived for the randomization box)."""
+        a, i_min, i_max = _bound_terms(params)
+        corners = [_bound_terms(c) for c in self.corner_params()]
+        ok = (
+            a <= max(c[0] for c in corners) * (1 + 1e-12)
+            and i_min >= min(c[1] for c in corners) * (1 - 1e-12)
+            and i_max / i_min <= max(c[2] / c[1] for c in corners) * (1 + 1e-12)
+        )
+        if not ok:
+            raise ValueError(
+                "options['params'] must be a torus inside the env's randomization ranges (its "
+                "acceleration, smallest moment of inertia and inertia ratio bound the observation "
+                f"space), got {params!r}; widen gamma_range / eps_range / D_range to allow it"
+            )
+
+
+#: Largest initial speed a reset option may set, m/s (part of the observation bounds).
+V0_BOUND = V_SCALE
+
+
+def _bound_terms(c: TorusParams) -> tuple[float, float, float]:
+    """(largest acceleration, I_min, I_max) of a torus, for the observation bounds."""
+    a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
+    return a, min(c.I1, c.I3), max(c.I1, c.I3)
 
 
 def _lerp(r: Range, u: float) -> float:

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.envs import core as C
-from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Task
+from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
@@ -64,13 +64,18 @@ def config_vector(config: EnvConfig, weights: RewardWeights) -> NDArray[np.float
     return c
 
 
-def _vec3(name: str, value: Any) -> tuple[float, float, float]:
+def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, float]:
     try:
         v = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         v = np.full(1, np.nan)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"options[{name!r}] must be 3 finite numbers, got {value!r}")
+    n = float(np.linalg.norm(v))
+    if n > bound * (1.0 + 1e-12):
+        raise ValueError(
+            f"options[{name!r}] must have norm <= {bound!r} (set by {why}), got {value!r} (norm {n!r})"
+        )
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -139,6 +144,7 @@ class Engine:
             params = opts["params"]
             if not isinstance(params, TorusParams):
                 raise ValueError(f"options['params'] must be a TorusParams, got {params!r}")
+            cfgn.check_episode_params(params)
         tilt = math.radians(cfgn.max_tilt_deg) * u[0]
         azimuth = 2.0 * math.pi * u[1]
         spin_angle = 2.0 * math.pi * u[2]
@@ -154,11 +160,11 @@ class Engine:
         if "spin_angle_deg" in opts:
             spin_angle = math.radians(_angle("spin_angle_deg", opts["spin_angle_deg"]))
         if "omega" in opts:
-            omega = _vec3("omega", opts["omega"])
+            omega = _vec3("omega", opts["omega"], cfgn.omega0_bound, "max_omega/max_spin")
         if "velocity" in opts:
-            velocity = _vec3("velocity", opts["velocity"])
+            velocity = _vec3("velocity", opts["velocity"], V0_BOUND, "the observation bounds")
         if "height" in opts:
-            height = _angle("height", opts["height"], 0.0)
+            height = _angle("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
         b = self.buf
         b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)

@@ -154,9 +154,11 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         terminated = (status == K.LANDED) & stepped
         numerical = (status == K.NUMERICAL_ERROR) & stepped
         timeout = e.buf[:, K.B_T] >= self.config.max_episode_time - 1e-9
-        if self.max_episode_steps is not None:
-            timeout |= e.steps >= self.max_episode_steps
         truncated = (numerical | timeout) & stepped & ~terminated
+        if self.max_episode_steps is not None:
+            # As Gymnasium's TimeLimit does for a single env: truncated at the step limit even when
+            # the episode also terminated on that step.
+            truncated |= (e.steps >= self.max_episode_steps) & stepped
         rewards = np.where(stepped, e.terms[:, C.R_TOTAL], 0.0)
         if self._record:
             for i in np.flatnonzero(stepped):
