@@ -1,7 +1,7 @@
 """The compiled half of an environment step, shared by the single and the vector env.
 
 One call does, for every row of a batch: torque = clipped action x bound + disturbance; the physics
-kernel's substeps (:func:`kkgym.physics.kernel._advance_row`, the very code the tests validate); the
+kernel's substeps (:func:`kkgym.physics.kernel.advance_row`, the very code the tests validate); the
 Ornstein-Uhlenbeck disturbance update; the observation; and the reward terms. The single env is a
 batch of one, so its numbers are the vector env's numbers by construction.
 

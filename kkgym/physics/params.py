@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym.physics.table import GXY_RANGE, g_xy
+from kkgym.physics.table import GXY_RANGE, g_xy, snap_to_range
 
 #: Damping condition of (8): 6 ln(8/eps) - 13 > 0  <=>  eps < 8 exp(-13/6).
 EPS_MAX_T3 = 8.0 * math.exp(-13.0 / 6.0)
@@ -165,7 +165,7 @@ class TorusParams:
                 f"got d/D = {eps!r} (D={self.D!r}, d={self.d!r})"
             )
         if self.torque_model is TorqueModel.PAPER:
-            x = self.D / self.d - 1.0
+            x = snap_to_range(self.D / self.d - 1.0)
             lo, hi = GXY_RANGE
             if not lo <= x <= hi:
                 raise ValueError(

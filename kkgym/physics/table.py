@@ -22,14 +22,27 @@ GXY_G: tuple[float, ...] = (
     0.4776, 0.4646, 0.4451, 0.4304, 0.3857, 0.3435, 0.3206, 0.3055, 0.2943,
 )
 GXY_RANGE: tuple[float, float] = (GXY_X[0], GXY_X[-1])
+#: Relative slack at the table's ends, for round-off only: D/d = 2.01 gives D/d - 1 =
+#: 1.0099999999999998 in float64, which is the node 1.01, not a point outside the table.
+END_RTOL = 1e-12
 
 _interp = PchipInterpolator(np.log(np.asarray(GXY_X)), np.asarray(GXY_G), extrapolate=False)
 _nodes = dict(zip(GXY_X, GXY_G, strict=True))
 
 
+def snap_to_range(x: float) -> float:
+    """x, moved onto the nearer end of Table 1's range when within END_RTOL of it; else x."""
+    lo, hi = GXY_RANGE
+    if lo * (1.0 - END_RTOL) <= x < lo:
+        return lo
+    if hi < x <= hi * (1.0 + END_RTOL):
+        return hi
+    return x
+
+
 def g_xy(x: float) -> float:
-    """g_xy at x = D/d - 1, -. Raises ValueError outside [1.01, 100]."""
-    x = float(x)
+    """g_xy at x = D/d - 1, -. Raises ValueError outside [1.01, 100] (beyond round-off)."""
+    x = snap_to_range(float(x))
     lo, hi = GXY_RANGE
     if not (math.isfinite(x) and lo <= x <= hi):
         raise ValueError(f"D/d - 1 must lie in Table 1's range [{lo}, {hi}], got {x!r}")
