@@ -87,7 +87,7 @@ class EnvConfig:
     params: TorusParams | str = "default"
     task: Task | str = Task.LAND_FLAT
     control_dt: float = 0.025
-    substeps: int = 5
+    substeps: int = 3
     release_height: float = 1.0
     max_tilt_deg: float = 60.0
     max_omega: float = 0.5

@@ -117,7 +117,7 @@ class Engine:
         self.steps = np.zeros(self.n, dtype=np.int64)
         self.params: list[TorusParams] = [config.nominal] * self.n
         self._nominal_packed = config.nominal.pack()
-        self._parallel = self.n >= 64
+        self.parallel = self.n >= 64
         self._fast: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -192,7 +192,7 @@ class Engine:
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        if self._parallel:
+        if self.parallel:
             if not C.actions_finite(actions):
                 raise_nonfinite(actions)
             C.step_batch_parallel(self.buf, actions, self.cfg, self.rng, self.work, self.obs,

@@ -93,7 +93,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     | params            | TorusParams or str    | "default"    | the torus and fluid, or a preset name      |
     | task              | str or Task           | "land_flat"  | "land_flat", "zigzag", "helical", "chaotic" |
     | control_dt        | float, s              | 0.025        | control step (render_fps = 1/control_dt)   |
-    | substeps          | int                   | 5            | RK4 substeps per control step (h = 5 ms)   |
+    | substeps          | int                   | 3            | RK4 substeps per control step (h = 8.3 ms) |
     | release_height    | float, m              | 1.0          | initial height of the centre               |
     | max_tilt_deg      | float, deg            | 60           | initial tilt drawn in [0, max]             |
     | max_omega         | float, rad/s          | 0.5          | initial in-plane angular velocity bound    |
@@ -130,7 +130,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         params: TorusParams | str = "default",
         task: Task | str = Task.LAND_FLAT,
         control_dt: float = 0.025,
-        substeps: int = 5,
+        substeps: int = 3,
         release_height: float = 1.0,
         max_tilt_deg: float = 60.0,
         max_omega: float = 0.5,

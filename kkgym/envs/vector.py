@@ -25,8 +25,12 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     """A batch of ``num_envs`` :class:`~kkgym.envs.FallingTorusEnv` episodes, stepped together.
 
     Takes every argument of the single env, plus ``num_envs``, ``max_episode_steps`` (truncation,
-    passed by ``gym.make_vec`` from the registration) and ``autoreset_mode`` (NEXT_STEP, the
-    Gymnasium default, or SAME_STEP; declared in ``metadata["autoreset_mode"]``).
+    passed by ``gym.make_vec`` from the registration), ``autoreset_mode`` (NEXT_STEP, the
+    Gymnasium default, or SAME_STEP; declared in ``metadata["autoreset_mode"]``) and ``parallel``
+    (share the rows among numba's threads; default: from 64 envs on). Threads help only on idle
+    cores: on a machine whose other cores are busy, a parallel step waits for the slowest thread's
+    time slice (measured here: 8 ms instead of 0.6 ms per 1024-env step), so pass
+    ``parallel=False`` when other processes compete for the cores.
 
     Row i seeded with ``seed + i`` produces exactly the numbers of a single env reset with
     ``seed + i`` and given the same actions (the step is one compiled function over rows; a single env
@@ -46,6 +50,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         num_envs: int = 1,
         max_episode_steps: int | None = 800,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        parallel: bool | None = None,
         **env_kwargs: Any,
     ) -> None:
         if "render_mode" in env_kwargs and env_kwargs["render_mode"] is not None:
@@ -75,6 +80,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.max_episode_steps = max_episode_steps
         self._engine = Engine(self.config, num_envs)
         self.num_envs = self._engine.n
+        if parallel is not None:
+            if not isinstance(parallel, (bool, np.bool_)):
+                raise ValueError(f"parallel must be None, True or False, got {parallel!r}")
+            self._engine.parallel = bool(parallel)
         self.render_mode = None
         high = self.config.observation_bounds()
         self.single_observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)

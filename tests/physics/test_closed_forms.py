@@ -22,12 +22,13 @@ from kkgym.physics import closed_form as cf
 from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
 from kkgym.physics import reference, simulate
 from kkgym.physics.params import InertiaModel, P, TorqueModel, TorusParams
+from kkgym.envs.config import EnvConfig
 from kkgym.physics.state import N_STATE, OMEGA, VEL, make_state, quat_from_tilt
 
 Array = NDArray[np.float64]
 
 T_END = 10.0  # s
-H_DEFAULT = 0.005  # s, the environments' substep
+H_DEFAULT = EnvConfig().h  # s, the environments' default substep (25 ms / 3 = 8.33 ms)
 H_FINE = 2.5e-4  # s
 RECORD_EVERY = 0.1  # s
 TOL_DEFAULT = 1e-5
@@ -251,7 +252,7 @@ def test_homogeneous_velocity_matches_riccati_with_closed_form_omega(
     geometry: str, inertia: InertiaModel
 ) -> None:
     """U from the kernel vs (5)-(6) integrated with Omega(t) from §4.2 and A = params.A, relative
-    to |U(0)|: <= 1e-6 at the default step, <= 1e-8 at H_FINE."""
+    to |U(0)|: <= 1e-5 at the default step, <= 1e-8 at H_FINE."""
     params = _params(geometry, inertia, TorqueModel.PAPER)
     omega0 = (2.0, -1.0, 10.0)
     y0 = make_state(velocity=U0, omega=omega0, position=(0.0, 0.0, 1e7))
@@ -260,7 +261,7 @@ def test_homogeneous_velocity_matches_riccati_with_closed_form_omega(
     def omega_of_t(t: float) -> Array:
         return cf.omega(np.array([t]), omega0, c["I1"], c["I3"], c["c1"], c["c3"])[0]
 
-    for h, tol in ((H_DEFAULT, 1e-6), (H_FINE, 1e-8)):
+    for h, tol in ((H_DEFAULT, TOL_DEFAULT), (H_FINE, 1e-8)):
         ts, ys = record_packed(_homogeneous(params), y0, h)
         u_ric = cf.integrate_riccati(omega_of_t, c["A"], U0, ts)
         assert np.max(np.abs(ys[:, VEL] - u_ric)) / np.linalg.norm(U0) <= tol
