@@ -1,18 +1,41 @@
-"""Registration of kkgym's environment ids with Gymnasium."""
+"""Registration of kkgym's environment ids with Gymnasium.
+
+FallingTorus-v0 is the land-flat task. The regime tasks release the torus from 10 m and run 60 s, so
+a path shows many oscillations (a fall of the default torus settles near 0.16 m/s; 60 s is about
+10 m), with a 20 Hz control step (the regimes' time scales are seconds), a nearly flat release and a
+mild disturbance (5 % of the torque bound: stronger wakes tumble an uncontrolled torus within a
+minute, and the tasks are about what the agent does, not what the noise does).
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 
-#: id -> (task, max_episode_steps). FallingTorus-v0 is the land-flat task.
-ENV_IDS: dict[str, tuple[str, int]] = {
-    "FallingTorus-v0": ("land_flat", 800),
+_REGIME_DEFAULTS: dict[str, Any] = {
+    "release_height": 10.0,
+    "max_episode_time": 60.0,
+    "control_dt": 0.05,
+    "substeps": 6,
+    "max_tilt_deg": 10.0,
+    "max_omega": 0.1,
+    "max_spin": 1.0,
+    "disturbance": 0.05,
+}
+
+#: id -> (default keyword arguments, max_episode_steps).
+ENV_IDS: dict[str, tuple[dict[str, Any], int]] = {
+    "FallingTorus-v0": ({"task": "land_flat"}, 800),
+    "FallingTorusZigzag-v0": ({"task": "zigzag", **_REGIME_DEFAULTS}, 1200),
+    "FallingTorusHelical-v0": ({"task": "helical", **_REGIME_DEFAULTS}, 1200),
+    "FallingTorusChaotic-v0": ({"task": "chaotic", **_REGIME_DEFAULTS}, 1200),
 }
 
 
 def register_envs() -> None:
     """Register every id in :data:`ENV_IDS` (idempotent)."""
-    for env_id, (task, steps) in ENV_IDS.items():
+    for env_id, (kwargs, steps) in ENV_IDS.items():
         if env_id in gym.registry:
             continue
         gym.register(
@@ -20,5 +43,5 @@ def register_envs() -> None:
             entry_point="kkgym.envs.falling_torus:FallingTorusEnv",
             vector_entry_point="kkgym.envs.vector:FallingTorusVectorEnv",
             max_episode_steps=steps,
-            kwargs={"task": task},
+            kwargs=dict(kwargs),
         )

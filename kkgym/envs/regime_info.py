@@ -1,0 +1,25 @@
+"""From an episode's recorded states to the classifier's verdict (``info["regime"]``)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kkgym.physics.state import rotation_matrix
+from kkgym.regimes import Regime, Trajectory, classify
+
+
+def trajectory_of(states: NDArray[np.float64], dt: float, D: float) -> Trajectory:
+    """A classifier :class:`~kkgym.regimes.Trajectory` from states (M, 13) sampled every dt (s)."""
+    s = np.asarray(states, dtype=np.float64)
+    R = rotation_matrix(s[:, 6:10])
+    v_world = np.einsum("mij,mj->mi", R, s[:, 0:3])
+    t = dt * np.arange(len(s))
+    return Trajectory(t=t, position=s[:, 10:13], velocity=v_world, quat=s[:, 6:10], D=D)
+
+
+def classify_path(states: NDArray[np.float64], dt: float, D: float) -> Regime:
+    """The regime of a recorded episode (UNDETERMINED when too short to judge)."""
+    if len(states) < 2:
+        return Regime.UNDETERMINED
+    return classify(trajectory_of(states, dt, D)).regime
