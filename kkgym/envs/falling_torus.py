@@ -269,7 +269,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
 
             self._renderer = TorusRenderer(human=self.render_mode == "human")
         frame = self._renderer.draw(
-            self.path if self._path else self.state[None], self.torus, self.config.release_height
+            self.path if self._path else self.state[None], self.torus, self.config.release_height,
+            self._engine.buf[0, K.B_T].item(),
         )
         return frame if self.render_mode == "rgb_array" else None
 

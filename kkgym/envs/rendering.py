@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
 
-WIDTH, HEIGHT, DPI = 480, 480, 80
+WIDTH, HEIGHT, DPI = 800, 420, 80
 
 
 def _import_matplotlib(human: bool) -> Any:
@@ -52,10 +52,11 @@ class TorusRenderer:
         if human:
             self._plt.ion()
         self.fig = self._plt.figure(figsize=(WIDTH / DPI, HEIGHT / DPI), dpi=DPI)
-        self.ax = self.fig.add_subplot(projection="3d")
+        self.ax = self.fig.add_subplot(1, 2, 1, projection="3d")
+        self.ax_close = self.fig.add_subplot(1, 2, 2, projection="3d")
 
     def draw(self, path: NDArray[np.float64], params: TorusParams,
-             release_height: float) -> NDArray[np.uint8]:
+             release_height: float, time: float = 0.0) -> NDArray[np.uint8]:
         """Render the last state of ``path`` (M, 13) and the path; returns an RGB frame (H, W, 3)."""
         ax = self.ax
         ax.cla()
@@ -81,7 +82,23 @@ class TorusRenderer:
         ax.set_ylabel("y (m)")
         ax.set_zlabel("z (m)")
         tilt = math.degrees(float(tilt_of(y[6:10])))
-        ax.set_title(f"tilt {tilt:5.1f}°   height {pos[2]:.3f} m")
+        ax.set_title(f"t = {time:5.2f} s   height {pos[2]:.3f} m")
+        # Close-up: the torus at the origin in its orientation, with the vertical for reference.
+        cl = self.ax_close
+        cl.cla()
+        loc = np.stack([xs, ys, zs], axis=-1) @ R.T
+        cl.plot_surface(loc[..., 0], loc[..., 1], loc[..., 2], color="tab:orange",
+                        linewidth=0.2, edgecolor="0.3", antialiased=False, shade=True)
+        e3 = R[:, 2] * params.D
+        cl.plot([0, 0], [0, 0], [-params.D, params.D], color="0.4", ls="--", lw=1.0)
+        cl.plot([0, e3[0]], [0, e3[1]], [0, e3[2]], color="tab:blue", lw=2.0)
+        lim = 0.75 * params.D
+        cl.set_xlim(-lim, lim)
+        cl.set_ylim(-lim, lim)
+        cl.set_zlim(-lim, lim)
+        cl.set_box_aspect((1.0, 1.0, 1.0))
+        cl.set_axis_off()
+        cl.set_title(f"tilt {tilt:5.1f}°")
         self.fig.canvas.draw()
         frame = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
         if self.human:
