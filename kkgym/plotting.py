@@ -96,12 +96,15 @@ def open_loop_fall(
     return ys
 
 
-def sinusoidal_torque(amplitude: float, frequency: float) -> Callable[[float, Array], tuple[float, float, float]]:
+TorqueProgram = Callable[[float, Array], tuple[float, float, float]]
+
+
+def sinusoidal_torque(amplitude: float, frequency: float) -> TorqueProgram:
     """Torque (N m) amplitude sin(2 pi f t) about body axis 1."""
     return lambda t, y: (amplitude * math.sin(2.0 * math.pi * frequency * t), 0.0, 0.0)
 
 
-def rotating_torque(amplitude: float, frequency: float) -> Callable[[float, Array], tuple[float, float, float]]:
+def rotating_torque(amplitude: float, frequency: float) -> TorqueProgram:
     """Torque (N m) of constant size rotating in the body plane at f (Hz)."""
     w = 2.0 * math.pi * frequency
     return lambda t, y: (amplitude * math.cos(w * t), amplitude * math.sin(w * t), 0.0)

@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.physics import kernel as K
-from kkgym.physics.state import N_STATE
 
 # ----- per-env configuration vector (float64) ---------------------------------------------------
 C_MAX_TORQUE = 0  # N m per axis
@@ -354,5 +353,5 @@ def fast_step_batch() -> object:
         f64 = nb.float64[:, ::1]
         sig = (f64, nb.float32[:, ::1], f64, nb.uint64[:, ::1], f64, nb.float32[:, ::1], f64, f64)
         step_batch.compile(sig)
-        _FAST["step"] = step_batch.overloads[sig].entry_point
+        _FAST["step"] = step_batch.overloads[sig].entry_point  # type: ignore[attr-defined]
     return _FAST["step"]

@@ -20,7 +20,6 @@ from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
-from kkgym.physics.state import N_STATE
 
 TASK_IDS = {
     Task.LAND_FLAT: C.TASK_LAND_FLAT,

@@ -123,7 +123,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     - v0: initial version.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 40}
+    # Gymnasium declares metadata as a plain class dict; instances copy it before changing it.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 40}  # noqa: RUF012
 
     def __init__(
         self,
@@ -285,4 +286,4 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         return s
 
 
-__all__ = ["RESET_OPTIONS", "FallingTorusEnv", "V_SCALE", "W_SCALE"]
+__all__ = ["RESET_OPTIONS", "V_SCALE", "W_SCALE", "FallingTorusEnv"]

@@ -14,7 +14,7 @@ def trajectory_of(states: NDArray[np.float64], dt: float, D: float) -> Trajector
     s = np.asarray(states, dtype=np.float64)
     R = rotation_matrix(s[:, 6:10])
     v_world = np.einsum("mij,mj->mi", R, s[:, 0:3])
-    t = dt * np.arange(len(s))
+    t = dt * np.arange(len(s), dtype=np.float64)
     return Trajectory(t=t, position=s[:, 10:13], velocity=v_world, quat=s[:, 6:10], D=D)
 
 

@@ -40,7 +40,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     ended. With SAME_STEP, the last observation of an ended episode is in ``infos["final_obs"]``.
     """
 
-    metadata: dict[str, Any] = {
+    # Gymnasium declares metadata as a plain class dict; instances copy it before changing it.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": [],
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
@@ -110,13 +111,16 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         else:
             m = np.asarray(mask)
             if m.shape != (self.num_envs,) or m.dtype != np.bool_:
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got {mask!r}"
+                )
             rows = np.flatnonzero(m)
         if seed is not None:
             if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
                 seeds: list[int | None] = [int(seed) + i for i in range(self.num_envs)]
             else:
-                seeds = list(seed)
+                seeds = list(seed)  # type: ignore[arg-type]
                 if len(seeds) != self.num_envs:
                     raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
             for i in rows:

@@ -4,14 +4,41 @@ Pure functions over arrays; no Gymnasium here. See ``docs/physics.md``.
 """
 
 from kkgym.physics.kernel import (
-    B_P, B_STATUS, B_T, B_U, B_WIDTH, B_Y, FLYING, LANDED, NUMERICAL_ERROR,
-    advance, advance_parallel, clearance, new_buffer, rhs, rhs_py,
+    B_P,
+    B_STATUS,
+    B_T,
+    B_U,
+    B_WIDTH,
+    B_Y,
+    FLYING,
+    LANDED,
+    NUMERICAL_ERROR,
+    advance,
+    advance_parallel,
+    clearance,
+    new_buffer,
+    rhs,
+    rhs_py,
 )
 from kkgym.physics.params import (
-    N_PARAMS, PRESETS, InertiaModel, MemoryMode, P, TorqueModel, TorusParams, preset,
+    N_PARAMS,
+    PRESETS,
+    InertiaModel,
+    MemoryMode,
+    P,
+    TorqueModel,
+    TorusParams,
+    preset,
 )
 from kkgym.physics.state import (
-    N_STATE, S, make_state, quat_from_axis_angle, quat_from_tilt, quat_mul, rotation_matrix, tilt_of,
+    N_STATE,
+    S,
+    make_state,
+    quat_from_axis_angle,
+    quat_from_tilt,
+    quat_mul,
+    rotation_matrix,
+    tilt_of,
 )
 
 __all__ = [

@@ -13,11 +13,10 @@ Parameter vectors are :meth:`kkgym.physics.params.TorusParams.pack` rows, indice
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numba as nb
 import numpy as np
-from typing import Callable
-
 from numpy.typing import NDArray
 
 from kkgym.physics.params import N_PARAMS, P
@@ -25,6 +24,8 @@ from kkgym.physics.state import N_STATE, S
 
 Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
 ParamVec = tuple[float, ...]  # N_PARAMS floats, indices P
+#: Packed parameters: the (N_PARAMS,) vector, or the same values as a tuple (the hot loop's form).
+Params = NDArray[np.float64] | ParamVec
 
 #: Status codes written by :func:`advance`.
 FLYING = 0
@@ -97,7 +98,7 @@ def _rk4_combine(y: Vec, h6: float, k1: Vec, k2: Vec, k3: Vec, k4: Vec) -> Vec:
 
 
 @_jit
-def added_mass_factor(t: float, p: NDArray[np.float64]) -> float:
+def added_mass_factor(t: float, p: Params) -> float:
     """gamma + 1/2 + B_U delta(t) of (1): tau fixed, or tau = t when p[TAU] < 0."""
     tau = p[_TAU]
     if tau < 0.0:
@@ -106,7 +107,7 @@ def added_mass_factor(t: float, p: NDArray[np.float64]) -> float:
 
 
 @_jit_inline
-def _f(t: float, y: Vec, p: NDArray[np.float64], u0: float, u1: float, u2: float) -> Vec:
+def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
     """dy/dt at (t, y): body torque (u0, u1, u2) N m = control + disturbance."""
     v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
 
@@ -167,7 +168,7 @@ def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.
 
 
 @_jit_inline
-def _rk4(t: float, y: Vec, p: NDArray[np.float64], u0: float, u1: float, u2: float, h: float) -> Vec:
+def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
     """One classical RK4 step of size h from (t, y)."""
     k1 = _f(t, y, p, u0, u1, u2)
     k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
@@ -177,7 +178,7 @@ def _rk4(t: float, y: Vec, p: NDArray[np.float64], u0: float, u1: float, u2: flo
 
 
 @_jit_inline
-def _clearance(y: Vec, p: NDArray[np.float64]) -> float:
+def _clearance(y: Vec, p: Params) -> float:
     qx = y[7]
     qy = y[8]
     n2 = y[6] * y[6] + qx * qx + qy * qy + y[9] * y[9]
@@ -218,7 +219,7 @@ def _subdivision(y: Vec, rc: tuple[float, float, float, float], h: float) -> int
         return 1
     if not x < MAX_SUBDIVISION:
         return MAX_SUBDIVISION + 1
-    return int(math.ceil(x))
+    return math.ceil(x)
 
 
 @_jit_inline
@@ -350,7 +351,7 @@ def fast_advance() -> Callable[[NDArray[np.float64], float, int, bool], None]:
     single env's hot path. Arguments must be exactly (C-contiguous float64 2-D, float, int, bool)."""
     sig = (nb.float64[:, ::1], nb.float64, nb.int64, nb.boolean)
     advance.compile(sig)
-    return advance.overloads[sig].entry_point  # type: ignore[no-any-return]
+    return advance.overloads[sig].entry_point  # type: ignore[attr-defined, no-any-return]
 
 
 def rhs_py(t: float, y: NDArray[np.float64], p: NDArray[np.float64],

@@ -389,7 +389,8 @@ class TorusParams:
         }
 
 
-#: Named presets. "default" is PHYSICS.md §5's torus; the "vetchanin_*" ones (named by outer diameter D + d) are the solid
+#: Named presets. "default" is PHYSICS.md §5's torus; the "vetchanin_*" ones (named by outer
+#: diameter D + d) are the solid
 #: polyurethane tori of Vetchanin & Gladkov (2018): rho_b = 1100 kg/m^3 in water, d = 3 cm.
 PRESETS: dict[str, TorusParams] = {
     "default": TorusParams(),

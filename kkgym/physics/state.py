@@ -76,9 +76,9 @@ def quat_from_tilt(tilt: float, azimuth: float = 0.0, spin_angle: float = 0.0) -
 
 def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix R(q), body -> world, shape (..., 3, 3); q need not be normalised."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
+    qa: NDArray[np.float64] = np.asarray(q, dtype=np.float64)
+    qa = qa / np.linalg.norm(qa, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(qa, -1, 0)
     return np.stack(
         [
             np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
@@ -91,8 +91,8 @@ def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:
 
 def tilt_of(q: ArrayLike) -> NDArray[np.float64] | float:
     """Tilt theta in [0, pi/2] rad: angle between e3 and the vertical, either face (cos = |e3 . z|)."""
-    q = np.asarray(q, dtype=np.float64)
-    w, x, y, z = np.moveaxis(q, -1, 0)
+    qa: NDArray[np.float64] = np.asarray(q, dtype=np.float64)
+    w, x, y, z = np.moveaxis(qa, -1, 0)
     n2 = w * w + x * x + y * y + z * z
     c = np.abs(1.0 - 2.0 * (x * x + y * y) / n2)
     out = np.arccos(np.clip(c, 0.0, 1.0))
