@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kkgym._optional import pyplot
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import tilt_of
 
@@ -21,16 +22,7 @@ Array = NDArray[np.float64]
 
 
 def _plt() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-    except ImportError as err:  # pragma: no cover - exercised only without the extra
-        raise ImportError(
-            "plotting needs matplotlib: install the extra with `pip install \"kkgym[plots]\"`"
-        ) from err
-    return plt
+    return pyplot("plots")
 
 
 def plot_falls(

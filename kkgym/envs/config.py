@@ -47,6 +47,14 @@ def _num(name: str, value: Any) -> float:
     return v
 
 
+def real_in(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
+    """``value`` as a float if it is a real number in [lo, hi]; else ValueError naming ``name``."""
+    v = _num(name, value)
+    if not lo <= v <= hi:
+        raise ValueError(f"{name} must lie in [{lo}, {hi}], got {value!r}")
+    return v
+
+
 def _positive(name: str, value: Any) -> float:
     v = _num(name, value)
     if not v > 0.0:

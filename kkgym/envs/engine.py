@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.envs import core as C
-from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task
+from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task, real_in
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
@@ -63,6 +63,10 @@ def config_vector(config: EnvConfig, weights: RewardWeights) -> NDArray[np.float
     return c
 
 
+def _option(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
+    return real_in(f"options[{name!r}]", value, lo, hi)
+
+
 def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, float]:
     try:
         v = np.asarray(value, dtype=np.float64)
@@ -86,15 +90,6 @@ def tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, fl
     cs, ss = math.cos(0.5 * spin_angle), math.sin(0.5 * spin_angle)
     w, x, y, z = ca * ct, -sa * st, ca * st, sa * ct
     return (w * cs - z * ss, x * cs + y * ss, y * cs - x * ss, w * ss + z * cs)
-
-
-def _angle(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"options[{name!r}] must be a number, got {value!r}")
-    v = float(value)
-    if not (math.isfinite(v) and lo <= v <= hi):
-        raise ValueError(f"options[{name!r}] must be finite and in [{lo}, {hi}], got {value!r}")
-    return v
 
 
 class Engine:
@@ -153,17 +148,17 @@ class Engine:
         velocity: Any = (0.0, 0.0, 0.0)
         height = cfgn.release_height
         if "tilt_deg" in opts:
-            tilt = math.radians(_angle("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
+            tilt = math.radians(_option("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
         if "azimuth_deg" in opts:
-            azimuth = math.radians(_angle("azimuth_deg", opts["azimuth_deg"]))
+            azimuth = math.radians(_option("azimuth_deg", opts["azimuth_deg"]))
         if "spin_angle_deg" in opts:
-            spin_angle = math.radians(_angle("spin_angle_deg", opts["spin_angle_deg"]))
+            spin_angle = math.radians(_option("spin_angle_deg", opts["spin_angle_deg"]))
         if "omega" in opts:
             omega = _vec3("omega", opts["omega"], cfgn.omega0_bound, "max_omega/max_spin")
         if "velocity" in opts:
             velocity = _vec3("velocity", opts["velocity"], V0_BOUND, "the observation bounds")
         if "height" in opts:
-            height = _angle("height", opts["height"], 0.0, cfgn.release_height)
+            height = _option("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
         b = self.buf
         b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)

@@ -7,29 +7,15 @@ Imported lazily by the env, so matplotlib is only needed when rendering
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from kkgym._optional import pyplot
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
 
 WIDTH, HEIGHT, DPI = 800, 420, 80
-
-
-def _import_matplotlib(human: bool) -> Any:
-    try:
-        import matplotlib
-
-        if not human:
-            matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-    except ImportError as err:  # pragma: no cover - exercised only without the extra
-        raise ImportError(
-            "rendering needs matplotlib: install the extra with `pip install \"kkgym[render]\"`"
-        ) from err
-    return plt
 
 
 def torus_surface(
@@ -48,7 +34,7 @@ class TorusRenderer:
 
     def __init__(self, human: bool = False) -> None:
         self.human = human
-        self._plt = _import_matplotlib(human)
+        self._plt = pyplot("render", interactive=human)
         if human:
             self._plt.ion()
         self.fig = self._plt.figure(figsize=(WIDTH / DPI, HEIGHT / DPI), dpi=DPI)

@@ -1,0 +1,63 @@
+"""Draw falls of a kkgym task under controllers: the 3D path with its horizontal projection, the
+tilt over time and the classified regime, side by side. This also makes the README's picture.
+
+    python scripts/plot_fall.py --env FallingTorus-v0 --controllers zero pd --seed 3 --out docs/img/fall.png
+    python scripts/plot_fall.py --env FallingTorusZigzag-v0 --controllers zero sinusoidal --out zz.png
+
+Controllers are the heuristics of ``agents.heuristics`` by name, or ``algo:path/to/model.zip``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import gymnasium as gym  # noqa: E402
+
+import kkgym  # noqa: E402, F401
+from kkgym.plotting import plot_falls  # noqa: E402
+
+
+def run(env_id: str, controller: object, seed: int, options: dict | None) -> np.ndarray:
+    env = gym.make(env_id, render_mode="rgb_array")  # render_mode keeps the path
+    obs, _ = env.reset(seed=seed, options=options)
+    state = None
+    start = np.ones(1, dtype=bool)
+    while True:
+        action, state = controller.predict(obs, state=state, episode_start=start, deterministic=True)  # type: ignore[attr-defined]
+        start = np.zeros(1, dtype=bool)
+        obs, _, term, trunc, _ = env.step(np.asarray(action, dtype=np.float32))
+        if term or trunc:
+            return env.unwrapped.path  # type: ignore[attr-defined, no-any-return]
+
+
+def main(argv: list[str] | None = None) -> None:
+    from agents.evaluate import make_controller
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="FallingTorus-v0")
+    ap.add_argument("--controllers", nargs="+", default=["zero", "pd"])
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--tilt-deg", type=float, default=None, help="initial tilt (reset option)")
+    ap.add_argument("--out", type=Path, default=Path("docs/img/fall.png"))
+    args = ap.parse_args(argv)
+    options = None if args.tilt_deg is None else {"tilt_deg": args.tilt_deg}
+    env = gym.make(args.env)
+    dt = env.unwrapped.config.control_dt  # type: ignore[attr-defined]
+    D = env.unwrapped.config.nominal.D  # type: ignore[attr-defined]
+    falls = []
+    for name in args.controllers:
+        ctrl = make_controller(name, args.env)
+        falls.append((f"{name}", run(args.env, ctrl, args.seed, options)))
+    plot_falls(falls, dt, D, path=args.out, classify=args.env != "FallingTorus-v0",
+               title=f"{args.env}, seed {args.seed}")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
