@@ -45,7 +45,7 @@ N_CFG = 18
 W_OU = 0  # disturbance torque now, 3 columns, N m
 W_UH = 3  # previous world horizontal velocity (2), for the regime rewards
 W_TURN = 5  # accumulated turning of the horizontal velocity, rad
-W_SIGNFLIPS = 6  # reversals of the lateral velocity along its principal axis (zigzag)
+W_TURN_EMA = 6  # running mean of the turning rate over ~5 s, rad/s (chaotic)
 W_AXIS = 7  # running principal direction of the lateral velocity (2)
 N_WORK = 9
 
@@ -66,6 +66,9 @@ R_TERMINAL = 4
 R_TOTAL = 5
 N_TERMS = 6
 TERM_NAMES = ("tilt", "rate", "effort", "task", "terminal")
+
+#: Averaging time of the chaotic task's running turning rate, s.
+CHAOS_EMA_S = 5.0
 
 TASK_LAND_FLAT = 0
 TASK_ZIGZAG = 1
@@ -185,7 +188,7 @@ def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDA
     work[i, W_UH] = vx
     work[i, W_UH + 1] = vy
     work[i, W_TURN] = 0.0
-    work[i, W_SIGNFLIPS] = 0.0
+    work[i, W_TURN_EMA] = 0.0
     work[i, W_AXIS] = 0.0
     work[i, W_AXIS + 1] = 0.0
     b[i, K.B_T] = 0.0
@@ -293,9 +296,12 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
         along = (vx * ex + vy * ey) / vref
         across = (-vx * ey + vy * ex) / vref
         return wl * (min(abs(along), 1.0) - 2.0 * min(abs(across), 1.0))
-    # CHAOTIC: sideways motion that keeps changing direction (either sense); whether it is aperiodic
-    # is judged by the classifier (info["regime"]) at the end.
-    return wl * (min(h, 1.0) + 0.2 * min(abs(dphi) / dt, 2.0))
+    # CHAOTIC: sideways motion without a persistent turning sense (that would be a helix): the
+    # lateral speed times 1 - |running mean turning rate| / (0.5 rad/s). Whether the path is
+    # aperiodic is the classifier's call, paid as the regime bonus at the end.
+    a = dt / CHAOS_EMA_S
+    work[i, W_TURN_EMA] = (1.0 - a) * work[i, W_TURN_EMA] + a * dphi / dt
+    return wl * min(h, 1.0) * (1.0 - min(1.0, abs(work[i, W_TURN_EMA]) / 0.5))
 
 
 @_jit

@@ -175,6 +175,10 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         super().reset(seed=seed)
         self._engine.reset_row(0, self.np_random, options)
         self._needs_reset = False
+        self._steps = 0
+        # gym.make's TimeLimit truncates at the registered step limit; knowing it here lets the env
+        # give the end-of-episode info (and the regime term) on that last step too.
+        self._step_limit = self.spec.max_episode_steps if self.spec is not None else None
         self._path = [self._engine.buf[0, :N_STATE].copy()] if self._record else []
         if self.render_mode == "human":
             self.render()
@@ -187,21 +191,28 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         e = self._engine
         e.step(a.reshape(1, 3))
         z, t, _, _, _, status = e.buf[0, K.B_Y + 12:K.B_STATUS + 1].tolist()
+        self._steps += 1
         terminated = status == K.LANDED
         numerical = status == K.NUMERICAL_ERROR
         timeout = t >= self.config.max_episode_time - 1e-9
         truncated = (numerical or timeout) and not terminated
+        if self._step_limit is not None and self._steps >= self._step_limit:
+            truncated = True  # as the TimeLimit wrapper around this env is about to say
         if self._record:
             self._path.append(e.buf[0, :N_STATE].copy())
         done = terminated or truncated
         info = self._info(done, z, t)
+        reward = e.terms[0, C.R_TOTAL].item()
+        if done and "regime" in info:
+            info["reward_regime"] = e.weights.regime_reward(self.config.task, info["regime"])  # type: ignore[arg-type]
+            reward += info["reward_regime"]
         if numerical:
             info["numerical_error"] = True
         if done:
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
-        return e.obs[0].copy(), e.terms[0, C.R_TOTAL].item(), terminated, truncated, info
+        return e.obs[0].copy(), reward, terminated, truncated, info
 
     def _info(self, final: bool, z: float, t_now: float) -> dict[str, Any]:
         e = self._engine
@@ -217,6 +228,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
             "reward_effort": t[C.R_EFFORT],
             "reward_task": t[C.R_TASK],
             "reward_terminal": t[C.R_TERMINAL],
+            "reward_regime": 0.0,
         }
         if final:
             landed = bool(e.buf[0, K.B_STATUS] == K.LANDED)

@@ -18,8 +18,14 @@ def trajectory_of(states: NDArray[np.float64], dt: float, D: float) -> Trajector
     return Trajectory(t=t, position=s[:, 10:13], velocity=v_world, quat=s[:, 6:10], D=D)
 
 
+#: The release transient (the torus starts from rest and takes a few seconds to settle into its
+#: path) is left out of the classification, as docs/regimes.md advises for falls from rest.
+TRANSIENT_S = 5.0
+
+
 def classify_path(states: NDArray[np.float64], dt: float, D: float) -> Regime:
-    """The regime of a recorded episode (UNDETERMINED when too short to judge)."""
-    if len(states) < 2:
+    """The regime of a recorded episode after its first TRANSIENT_S seconds (UNDETERMINED when
+    what is left is too short to judge)."""
+    if len(states) * dt <= TRANSIENT_S + 2 * dt:
         return Regime.UNDETERMINED
-    return classify(trajectory_of(states, dt, D)).regime
+    return classify(trajectory_of(states, dt, D).window(TRANSIENT_S)).regime

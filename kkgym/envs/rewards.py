@@ -20,8 +20,11 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   sense of the accumulated turning: steady turning one way while moving sideways.
 - ZIGZAG: w_lateral * (min(|v_along|, 1) - 2 min(|v_across|, 1)) along / across a running principal
   axis of v_h: back-and-forth motion on one line.
-- CHAOTIC: w_lateral * (min(|v_h|, 1) + 0.2 min(|dphi/dt|, 2)): sideways motion that keeps changing
-  direction; whether it is aperiodic is judged by the classifier (``info["regime"]``) at the end.
+- CHAOTIC: w_lateral * min(|v_h|, 1) * (1 - min(1, |<dphi/dt>| / 0.5 rad/s)), <.> a 5 s running mean:
+  sideways motion with no persistent turning sense (a persistent one is a helix).
+- ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
+  after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
+  the dense terms only point toward it.
 """
 
 from __future__ import annotations
@@ -40,9 +43,15 @@ class RewardWeights:
     effort: float = 0.05
     landing_bonus: float = 10.0
     lateral: float = 1.0
+    regime_bonus: float = 0.0
 
     @classmethod
     def for_task(cls, task: Task) -> RewardWeights:
         if task is Task.LAND_FLAT:
             return cls()
-        return cls(tilt=1.0, rate=0.0, effort=0.05, landing_bonus=0.0, lateral=1.0)
+        return cls(tilt=1.0, rate=0.0, effort=0.05, landing_bonus=0.0, lateral=1.0, regime_bonus=10.0)
+
+    def regime_reward(self, task: Task, regime: str) -> float:
+        """The end-of-episode ``regime`` term: regime_bonus when the classifier's verdict on the
+        episode's path (after its release transient) is the task's regime, else 0."""
+        return self.regime_bonus if task is not Task.LAND_FLAT and regime == task.value else 0.0

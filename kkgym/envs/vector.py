@@ -18,7 +18,7 @@ from kkgym.physics import kernel as K
 from kkgym.physics.state import N_STATE
 
 _PER_STEP_INFO = ("tilt_deg", "height", "clearance", "time", "reward_tilt", "reward_rate",
-                  "reward_effort", "reward_task", "reward_terminal")
+                  "reward_effort", "reward_task", "reward_terminal", "reward_regime")
 
 
 class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
@@ -178,6 +178,12 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
         done = terminated | truncated
         infos = self._infos(done, numerical)
+        if "regime" in infos:
+            task = self.config.task
+            bonus = np.array([e.weights.regime_reward(task, r) if d else 0.0  # type: ignore[arg-type]
+                              for r, d in zip(infos["regime"], done, strict=True)])
+            infos["reward_regime"] = bonus
+            rewards = rewards + bonus
         obs = e.obs.copy()
         if self.autoreset_mode is AutoresetMode.SAME_STEP and done.any():
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
@@ -206,6 +212,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             "reward_effort": t[:, C.R_EFFORT].copy(),
             "reward_task": t[:, C.R_TASK].copy(),
             "reward_terminal": t[:, C.R_TERMINAL].copy(),
+            "reward_regime": np.zeros(n),
         }
         for k in _PER_STEP_INFO:
             infos["_" + k] = ones

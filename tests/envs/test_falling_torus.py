@@ -48,7 +48,7 @@ def test_make_with_module_prefix_and_kwargs_pass_through() -> None:
     assert env.unwrapped.config.release_height == 0.5
     assert env.unwrapped.config.max_tilt_deg == 10.0
     assert env.spec is not None and env.spec.max_episode_steps == 800
-    obs, info = env.reset(seed=0)
+    _obs, info = env.reset(seed=0)
     assert info["tilt_deg"] <= 10.0
     assert info["height"] == 0.5
 
@@ -122,7 +122,7 @@ def _fall(env: gym.Env, seed: int = 0, options: dict | None = None, action=None)
 
 def test_landing_terminates_with_end_of_episode_info() -> None:
     env = gym.make("FallingTorus-v0")
-    obs, r, term, trunc, info, n = _fall(env, seed=4)
+    _obs, _r, term, trunc, info, _n = _fall(env, seed=4)
     assert term and not trunc
     for key in ("success", "tilt_at_landing_deg", "landing_speed", "fall_time", "landed"):
         assert key in info
@@ -193,7 +193,7 @@ def test_rising_torus_is_truncated_at_the_time_limit() -> None:
 
 def test_registered_time_limit_truncates() -> None:
     env = gym.make("FallingTorus-v0", params=TorusParams(gamma=0.8), max_episode_steps=30)
-    *_, term, trunc, info, n = _fall(env)
+    *_, _term, trunc, _info, n = _fall(env)
     assert trunc and n == 30
 
 
@@ -241,7 +241,7 @@ def test_observations_stay_inside_the_declared_bounds_under_random_actions() -> 
         assert env.observation_space.contains(obs)
         done = False
         while not done:
-            obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+            obs, _r, term, trunc, _ = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
             assert env.observation_space.contains(obs)
             done = term or trunc
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-import kkgym  # noqa: F401
+import kkgym
 from kkgym.envs import FallingTorusVectorEnv
 
 
@@ -31,7 +31,7 @@ def test_rows_equal_single_envs_seeded_seed_plus_i_across_autoresets(n: int) -> 
     ends = 0
     for _ in range(400):
         a = rng.uniform(-1.2, 1.2, (n, 3)).astype(np.float32)
-        o, r, te, tr, info = venv.step(a)
+        o, r, te, tr, _info = venv.step(a)
         for i, e in enumerate(singles):
             if done[i]:  # NEXT_STEP: the vector env resets this row now
                 so, _ = e.reset()
@@ -65,8 +65,8 @@ def test_same_step_autoreset_returns_reset_obs_and_final_obs() -> None:
     so, _ = single.reset(seed=7)
     a = np.zeros((2, 3), dtype=np.float32)
     while True:
-        o, r, te, tr, info = venv.step(a)
-        so, sr, ste, strn, sinfo = single.step(a[0])
+        o, _r, te, _tr, info = venv.step(a)
+        so, _sr, ste, strn, sinfo = single.step(a[0])
         if ste or strn:
             break
         assert np.array_equal(o[0], so)
@@ -82,7 +82,7 @@ def test_vector_env_truncates_at_max_episode_steps_and_rejects_bad_actions() -> 
     venv = gym.make_vec("FallingTorus-v0", num_envs=2, max_episode_steps=5,
                         params=kkgym.physics.TorusParams(gamma=0.9))
     venv.reset(seed=0)
-    for k in range(5):
+    for _k in range(5):
         _, _, te, tr, _ = venv.step(np.zeros((2, 3), dtype=np.float32))
     assert tr.all() and not te.any()
     with pytest.raises(ValueError, match="finite"):
@@ -96,7 +96,7 @@ def test_reset_mask_resets_only_the_chosen_rows() -> None:
     venv.reset(seed=1)
     venv.step(np.ones((3, 3), dtype=np.float32))
     before = venv.states
-    obs, _ = venv.reset(options={"reset_mask": np.array([False, True, False])})
+    _obs, _ = venv.reset(options={"reset_mask": np.array([False, True, False])})
     after = venv.states
     assert np.array_equal(before[0], after[0]) and np.array_equal(before[2], after[2])
     assert not np.array_equal(before[1], after[1])
@@ -140,7 +140,7 @@ def test_sb3_adapter_auto_resets_with_terminal_observation_and_seeds() -> None:
         out = [v.reset()]
         for _ in range(120):
             v.step_async(np.zeros((2, 3), dtype=np.float32))
-            obs, rew, dones, infos = v.step_wait()
+            obs, _rew, dones, infos = v.step_wait()
             out.append(obs)
             for i in np.flatnonzero(dones):
                 assert "terminal_observation" in infos[i] and "TimeLimit.truncated" in infos[i]
