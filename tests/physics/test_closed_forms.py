@@ -18,11 +18,11 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from kkgym.envs.config import EnvConfig
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
+from kkgym.physics import kernel as K
 from kkgym.physics import reference, simulate
 from kkgym.physics.params import InertiaModel, P, TorqueModel, TorusParams
-from kkgym.envs.config import EnvConfig
 from kkgym.physics.state import N_STATE, OMEGA, VEL, make_state, quat_from_tilt
 
 Array = NDArray[np.float64]

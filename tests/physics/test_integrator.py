@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
+from kkgym.physics import kernel as K
 from kkgym.physics import reference, simulate
 from kkgym.physics.params import InertiaModel, MemoryMode, TorqueModel, TorusParams
 from kkgym.physics.state import N_STATE, OMEGA, POS, QUAT, VEL, make_state, quat_from_tilt

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import quad
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
+from kkgym.physics import kernel as K
 from kkgym.physics import simulate
 from kkgym.physics.params import MemoryMode, TorusParams
 from kkgym.physics.state import POS, QUAT, VEL, make_state, quat_from_tilt, rotation_matrix
