@@ -136,7 +136,9 @@ class EnvConfig:
         ):
             raise ValueError(f"substeps must be an integer in [1, 10000], got {self.substeps!r}")
         _positive("release_height", self.release_height)
-        lowest = p.R + p.r if self.D_range is None else 0.0
+        # With eps_range or D_range set the nominal torus is never released; the corners are
+        # checked below instead.
+        lowest = p.R + p.r if self.D_range is None and self.eps_range is None else 0.0
         if not self.release_height > lowest:
             raise ValueError(
                 f"release_height must be > R + r = {lowest!r} m (the torus must start above the "
@@ -189,10 +191,16 @@ class EnvConfig:
 
     @property
     def torque_bound(self) -> float:
-        """Maximum control torque per body axis, N m (``max_torque`` or torque_fraction * T_g)."""
+        """Maximum control torque per body axis for the nominal torus, N m."""
+        return self.torque_bound_for(self.nominal)
+
+    def torque_bound_for(self, params: TorusParams) -> float:
+        """Maximum control torque per body axis for an episode's torus, N m: ``max_torque`` when
+        given, else torque_fraction * T_g of that torus, so that the actuator scales with the body
+        under domain randomization (a fixed bound would spin a small torus up without limit)."""
         if self.max_torque is not None:
             return float(self.max_torque)
-        return self.torque_fraction * self.nominal.T_g
+        return self.torque_fraction * params.T_g
 
     @property
     def h(self) -> float:
@@ -223,9 +231,11 @@ class EnvConfig:
                     try:
                         out.append(p.replace(gamma=g, D=D, d=e * D))
                     except ValueError as err:
+                        given = [n for n in ("gamma_range", "eps_range", "D_range")
+                                 if getattr(self, n) is not None]
                         raise ValueError(
-                            f"the randomization ranges reach an invalid torus (gamma={g!r}, "
-                            f"eps={e!r}, D={D!r}): {err}"
+                            f"{' / '.join(given)} reach an invalid torus at the corner gamma={g!r}, "
+                            f"eps={e!r}, D={D!r}: {err}"
                         ) from None
         return out
 
@@ -239,14 +249,13 @@ class EnvConfig:
         the truncated noise on top.
         """
         t = self.max_episode_time + self.control_dt
-        u_max = math.sqrt(3.0) * self.torque_bound * (1.0 + NOISE_CLIP * self.disturbance)
         w0 = self.omega0_bound
         v_max = 0.0
         w_max = 0.0
         for c in self.corner_params():
-            a, i_min, i_max = _bound_terms(c)
+            a, alpha, ratio = self._bound_terms(c)
             v_max = max(v_max, V0_BOUND + a * t)
-            w_max = max(w_max, math.sqrt(i_max / i_min) * w0 + u_max * t / i_min)
+            w_max = max(w_max, math.sqrt(ratio) * w0 + alpha * t)
         noise = NOISE_CLIP * self.obs_noise
         z_max = (self.release_height + v_max * t) / self.release_height
         hi = np.empty(OBS_DIM, dtype=np.float64)
@@ -266,29 +275,29 @@ class EnvConfig:
     def check_episode_params(self, params: TorusParams) -> None:
         """Raise ValueError if a torus given in ``reset(options=...)`` could leave the observation
         bounds (they were derived for the randomization box)."""
-        a, i_min, i_max = _bound_terms(params)
-        corners = [_bound_terms(c) for c in self.corner_params()]
-        ok = (
-            a <= max(c[0] for c in corners) * (1 + 1e-12)
-            and i_min >= min(c[1] for c in corners) * (1 - 1e-12)
-            and i_max / i_min <= max(c[2] / c[1] for c in corners) * (1 + 1e-12)
-        )
+        terms = self._bound_terms(params)
+        corners = [self._bound_terms(c) for c in self.corner_params()]
+        ok = all(terms[k] <= max(c[k] for c in corners) * (1 + 1e-12) for k in range(3))
         if not ok:
             raise ValueError(
-                "options['params'] must be a torus inside the env's randomization ranges (its "
-                "acceleration, smallest moment of inertia and inertia ratio bound the observation "
-                f"space), got {params!r}; widen gamma_range / eps_range / D_range to allow it"
+                "options['params'] must not reach beyond the observation bounds, which were derived "
+                "from the randomization box's corners: its acceleration, torque per smallest moment "
+                "of inertia and inertia ratio must not exceed theirs; got "
+                f"{params!r}; widen gamma_range / eps_range / D_range to allow it"
             )
+
+
+    def _bound_terms(self, c: TorusParams) -> tuple[float, float, float]:
+        """What a torus contributes to the observation bounds: (largest acceleration m/s^2,
+        largest angular acceleration from control + disturbance rad/s^2, I_max / I_min)."""
+        a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
+        u_max = math.sqrt(3.0) * self.torque_bound_for(c) * (1.0 + NOISE_CLIP * self.disturbance)
+        i_min, i_max = min(c.I1, c.I3), max(c.I1, c.I3)
+        return a, u_max / i_min, i_max / i_min
 
 
 #: Largest initial speed a reset option may set, m/s (part of the observation bounds).
 V0_BOUND = V_SCALE
-
-
-def _bound_terms(c: TorusParams) -> tuple[float, float, float]:
-    """(largest acceleration, I_min, I_max) of a torus, for the observation bounds."""
-    a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
-    return a, min(c.I1, c.I3), max(c.I1, c.I3)
 
 
 def _lerp(r: Range, u: float) -> float:

@@ -152,6 +152,14 @@ def _observe_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64],
 
 
 @_jit
+def _row_finite(b: NDArray[np.float64], i: int) -> bool:
+    for j in range(K.B_STATUS):
+        if not math.isfinite(b[i, j]):
+            return False
+    return True
+
+
+@_jit
 def _tilt(b: NDArray[np.float64], i: int) -> float:
     qx = b[i, 7]
     qy = b[i, 8]
@@ -209,6 +217,12 @@ def _step_row(i: int, b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArr
         effort += aj * aj
         b[i, K.B_U + j] = aj * tmax + work[i, W_OU + j]
     K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
+    if b[i, K.B_STATUS] == K.NUMERICAL_ERROR and not _row_finite(b, i):
+        # Only reachable by writing a non-finite state into the buffer: keep the last observation
+        # and report no reward rather than compute from NaN.
+        for j in range(N_TERMS):
+            terms[i, j] = 0.0
+        return
 
     # Disturbance: exact OU update over one control step, truncated like its stationary law.
     dec = cfg[i, C_OU_DECAY]

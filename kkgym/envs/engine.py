@@ -124,6 +124,8 @@ class Engine:
                   options: Mapping[str, Any] | None = None) -> None:
         """Draw row i's torus and initial state from ``gen`` (overridden by ``options``), start it."""
         cfgn = self.config
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be a mapping (dict) or None, got {options!r}")
         opts = dict(options or {})
         unknown = set(opts) - set(RESET_OPTIONS)
         if unknown:
@@ -160,17 +162,23 @@ class Engine:
         if "height" in opts:
             height = _option("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
-        b = self.buf
-        b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)
-        b[i, K.B_Y + 6:K.B_Y + 10] = tilt_quat(tilt, azimuth, spin_angle)
-        b[i, K.B_Y + 10:K.B_Y + 13] = (0.0, 0.0, height)
-        b[i, K.B_P:] = packed
-        clearance = K.row_clearance(b, i)
+        q = tilt_quat(tilt, azimuth, spin_angle)
+        # Validate before writing anything, so a refused reset leaves the row as it was.
+        clearance = height - params.R * math.sin(tilt) - params.r
         if not clearance > 0.0:
             raise ValueError(
                 f"the torus must start above the bottom: height {height!r} m with tilt "
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
+        b = self.buf
+        b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)
+        b[i, K.B_Y + 6:K.B_Y + 10] = q
+        b[i, K.B_Y + 10:K.B_Y + 13] = (0.0, 0.0, height)
+        b[i, K.B_P:] = packed
+        clearance = K.row_clearance(b, i)
+        bound = cfgn.torque_bound_for(params)
+        self.cfg[i, C.C_MAX_TORQUE] = bound
+        self.cfg[i, C.C_OU_SIGMA] = cfgn.disturbance * bound
         self.params[i] = params
         self.rng[i, 0] = key
         self.rng[i, 1] = 0
@@ -223,10 +231,10 @@ def check_actions(actions: Any, shape: tuple[int, ...]) -> NDArray[np.float32]:
     if (type(actions) is np.ndarray and actions.dtype == np.float32 and actions.shape == shape
             and actions.flags.c_contiguous):
         return actions
-    try:
-        raw = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be numeric with shape {shape}, got {actions!r}") from None
+    arr = np.asarray(actions)
+    if arr.dtype.kind not in "biuf":  # strings, complex numbers and objects are not torques
+        raise ValueError(f"action must be a real numeric array of shape {shape}, got {actions!r}")
+    raw = arr.astype(np.float64, copy=False)
     if raw.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {raw.shape}")
     if not np.isfinite(raw).all():

@@ -41,7 +41,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
 
     ``Box(-1, 1, (3,), float32)``: control torque about body axes 1, 2 (in the torus's plane) and 3
     (the symmetry axis), as a fraction of ``max_torque`` (default 1 % of the torque scale
-    T_g = m_f |Γ - 1| g D, about 1.2e-5 N m for the default torus). Finite out-of-range values are
+    T_g = m_f |Γ - 1| g D of the episode's torus, about 1.2e-5 N m for the default one; with domain
+    randomization the bound scales with each torus, unless ``max_torque`` fixes it in N m). Finite out-of-range values are
     clipped; NaN or infinite actions raise ``ValueError``. The torque is held over the control step.
 
     ## Observation Space
@@ -98,7 +99,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     | max_tilt_deg      | float, deg            | 60           | initial tilt drawn in [0, max]             |
     | max_omega         | float, rad/s          | 0.5          | initial in-plane angular velocity bound    |
     | max_spin          | float, rad/s          | 3.0          | initial spin Ω3 drawn in ±max_spin         |
-    | max_torque        | float or None, N m    | None         | torque bound; None: torque_fraction × T_g  |
+    | max_torque        | float or None, N m    | None         | torque bound; None: torque_fraction × T_g of the episode's torus |
     | torque_fraction   | float                 | 0.01         | torque bound as a fraction of T_g          |
     | disturbance       | float                 | 0.2          | OU torque std as a fraction of max_torque  |
     | disturbance_tau   | float, s              | 0.5          | OU correlation time                        |

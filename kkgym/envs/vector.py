@@ -104,6 +104,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Reset all rows, or those in ``options["reset_mask"]``. ``seed``: an int s seeds row i with
         s + i (as Gymnasium's vector envs do); a list gives one seed (or None) per row."""
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be a mapping (dict) or None, got {options!r}")
         opts = dict(options or {})
         mask = opts.pop("reset_mask", None)
         if mask is None:
@@ -144,8 +146,9 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         if not self._started:
             raise RuntimeError("call reset() before step()")
         e = self._engine
-        a = np.asarray(actions, dtype=np.float64) if not (
-            isinstance(actions, np.ndarray) and actions.dtype == np.float32) else actions
+        a = actions if isinstance(actions, np.ndarray) else np.asarray(actions)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"actions must be a real numeric array, got dtype {a.dtype}")
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions must have shape ({self.num_envs}, 3), got {np.shape(actions)}")
         if not np.isfinite(a).all():

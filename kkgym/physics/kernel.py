@@ -277,38 +277,58 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
     v = _load_row(b, i)
     rc = _rate_coefficients(p)
     status = FLYING
+    if not (math.isfinite(t) and _finite(v)):
+        b[i, B_STATUS] = NUMERICAL_ERROR
+        return
     # The lowest point is at least z - R - r above the bottom: far from it, skip the exact test.
     near = p[_R] + p[_r]
     for _ in range(nsub):
         k = _subdivision(v, rc, h)
-        if k > MAX_SUBDIVISION:
-            status = NUMERICAL_ERROR
-            break
-        hk = h / k
-        for _i in range(k):
-            vn = _rk4(t, v, p, u0, u1, u2, hk)
-            if land and vn[12] <= near and _clearance(vn, p) <= 0.0:
-                # Contact inside this step: bisect on the step length, from the state before it.
-                lo = 0.0
-                hi = hk
-                for _b in range(BISECTION_ITERS):
-                    mid = 0.5 * (lo + hi)
-                    if mid <= lo or mid >= hi:
-                        break
-                    if _clearance(_rk4(t, v, p, u0, u1, u2, mid), p) <= 0.0:
-                        hi = mid
-                    else:
-                        lo = mid
-                v = _rk4(t, v, p, u0, u1, u2, hi)
-                t += hi
-                status = LANDED
+        while status == FLYING:
+            if k > MAX_SUBDIVISION:
+                status = NUMERICAL_ERROR
                 break
-            v = vn
-            t += hk
+            # Try the substep as k steps of h/k. The rate bound is read at the start of each step;
+            # a step that ends where the bound asks for finer steps (the torus spun up, or drag
+            # grew from rest) is not trusted: the substep is redone with twice as many steps.
+            hk = h / k
+            w = v
+            tw = t
+            redo = False
+            for _i in range(k):
+                wn = _rk4(tw, w, p, u0, u1, u2, hk)
+                if _subdivision(wn, rc, hk) > 1:
+                    redo = True
+                    break
+                if land and wn[12] <= near and _clearance(wn, p) <= 0.0:
+                    # Contact inside this step: bisect on the step length, from the state before.
+                    lo = 0.0
+                    hi = hk
+                    for _b in range(BISECTION_ITERS):
+                        mid = 0.5 * (lo + hi)
+                        if mid <= lo or mid >= hi:
+                            break
+                        if _clearance(_rk4(tw, w, p, u0, u1, u2, mid), p) <= 0.0:
+                            hi = mid
+                        else:
+                            lo = mid
+                    w = _rk4(tw, w, p, u0, u1, u2, hi)
+                    tw += hi
+                    status = LANDED
+                    break
+                w = wn
+                tw += hk
+            if redo:
+                k *= 2
+                continue
+            v = w
+            t = tw
+            break
         if status != FLYING:
             break
-    # Non-finite values propagate through every later stage, so one test per call suffices; the row
-    # then keeps the state it had when the call began.
+    # Non-finite values propagate through every later stage (and make the step check above ask for
+    # ever finer steps), so one test per call suffices; the row then keeps the state it had when
+    # the call began.
     if status == NUMERICAL_ERROR or not _finite(v):
         b[i, B_STATUS] = NUMERICAL_ERROR
         return

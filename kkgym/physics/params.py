@@ -140,8 +140,10 @@ class TorusParams:
             _check_positive_finite(name, getattr(self, name))
         for name in ("B_U", "C_ax", "C_ip"):
             _check_nonneg_finite(name, getattr(self, name))
-        if not isinstance(self.k_circ, (int, float, np.floating, np.integer)) or not math.isfinite(
-            self.k_circ
+        if (
+            isinstance(self.k_circ, (bool, np.bool_))
+            or not isinstance(self.k_circ, (int, float, np.floating, np.integer))
+            or not math.isfinite(self.k_circ)
         ):
             raise ValueError(f"k_circ must be a finite real number, got {self.k_circ!r}")
         if not isinstance(self.drag, (bool, np.bool_)):
@@ -171,6 +173,17 @@ class TorusParams:
                 raise ValueError(
                     f"D/d - 1 must lie in Table 1's range [{lo}, {hi}] for torque_model='paper', "
                     f"got D/d - 1 = {x!r} (D={self.D!r}, d={self.d!r})"
+                )
+        # Extreme but individually valid inputs can still under- or overflow what the model needs
+        # (a 1e-100 m torus has zero mass in float64): refuse them here, not as a ZeroDivisionError.
+        derived = {"m_f": self.m_f, "I1": self.I1, "I3": self.I3, "c1": self.c1, "c3": self.c3,
+                   "t_g": self.t_g}
+        for key, val in derived.items():
+            if not (math.isfinite(val) and val > 0.0):
+                raise ValueError(
+                    f"D={self.D!r}, d={self.d!r}, gamma={self.gamma!r}, rho_f={self.rho_f!r}, "
+                    f"nu={self.nu!r}, g={self.g!r} give {key} = {val!r}, outside float64's range "
+                    "for this model; choose a torus and fluid of physical size"
                 )
 
     # ----- geometry ---------------------------------------------------------------------------

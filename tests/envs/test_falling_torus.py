@@ -317,3 +317,39 @@ def test_sb3_ppo_trains_a_couple_of_thousand_steps() -> None:
     assert model.num_timesteps >= 2048
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action)
+
+
+@pytest.mark.parametrize("bad", [np.array(["0.1", "0.2", "0.3"]), np.array([1j, 0, 0]),
+                                 np.array([object(), 0, 0], dtype=object)])
+def test_non_real_actions_are_rejected(bad: np.ndarray) -> None:
+    env = gym.make("FallingTorus-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="real numeric"):
+        env.step(bad)
+
+
+def test_options_must_be_a_mapping() -> None:
+    env = gym.make("FallingTorus-v0")
+    with pytest.raises(ValueError, match="options must be a mapping"):
+        env.reset(options="ab")  # type: ignore[arg-type]
+
+
+def test_refused_reset_leaves_the_running_episode_untouched() -> None:
+    env = gym.make("FallingTorus-v0")
+    env.reset(seed=0)
+    env.step(np.zeros(3, dtype=np.float32))
+    before = env.unwrapped.state
+    with pytest.raises(ValueError, match="above the bottom"):
+        env.reset(options={"height": 0.004, "tilt_deg": 0.0})
+    assert np.array_equal(env.unwrapped.state, before)
+
+
+def test_torque_bound_scales_with_each_randomized_torus_unless_fixed() -> None:
+    env = gym.make("FallingTorus-v0", D_range=(0.03, 0.08))
+    for seed in range(3):
+        env.reset(seed=seed)
+        e = env.unwrapped
+        assert e._engine.cfg[0, 0] == pytest.approx(0.01 * e.torus.T_g)
+    fixed = gym.make("FallingTorus-v0", D_range=(0.03, 0.08), max_torque=2e-5)
+    fixed.reset(seed=0)
+    assert fixed.unwrapped._engine.cfg[0, 0] == 2e-5
