@@ -153,7 +153,7 @@ def _observe_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64],
 
 @_jit
 def _row_finite(b: NDArray[np.float64], i: int) -> bool:
-    for j in range(K.B_STATUS):
+    for j in range(K.B_STATUS):  # noqa: SIM110 (numba compiles no generator expressions)
         if not math.isfinite(b[i, j]):
             return False
     return True
