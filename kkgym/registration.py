@@ -2,9 +2,11 @@
 
 FallingTorus-v0 is the land-flat task. The regime tasks release the torus from 10 m and run 60 s, so
 a path shows many oscillations (a fall of the default torus settles near 0.16 m/s; 60 s is about
-10 m), with a 20 Hz control step (the regimes' time scales are seconds), a nearly flat release and a
-mild disturbance (5 % of the torque bound: stronger wakes tumble an uncontrolled torus within a
-minute, and the tasks are about what the agent does, not what the noise does).
+10 m), with a 20 Hz control step (the regimes' time scales are seconds), a nearly flat and nearly
+still release, and no disturbance by default: with no restoring torque in the model, a wake-like
+random torque alone makes an uncontrolled torus wander into zigzag-like or helical paths (2 % of the
+torque bound did in 11 of 40 seeded 60 s falls, 5 % in 12 of 40, besides tumbling), and the tasks
+are about what the agent does. Zero torque then gives vertical or undetermined paths (31 and 9 of 40).
 """
 
 from __future__ import annotations
@@ -18,10 +20,10 @@ _REGIME_DEFAULTS: dict[str, Any] = {
     "max_episode_time": 60.0,
     "control_dt": 0.05,
     "substeps": 6,
-    "max_tilt_deg": 10.0,
-    "max_omega": 0.1,
-    "max_spin": 1.0,
-    "disturbance": 0.05,
+    "max_tilt_deg": 5.0,
+    "max_omega": 0.02,
+    "max_spin": 0.1,
+    "disturbance": 0.0,
 }
 
 #: id -> (default keyword arguments, max_episode_steps).

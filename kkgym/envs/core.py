@@ -47,7 +47,8 @@ W_UH = 3  # previous world horizontal velocity (2), for the regime rewards
 W_TURN = 5  # accumulated turning of the horizontal velocity, rad
 W_TURN_EMA = 6  # running mean of the turning rate over ~5 s, rad/s (chaotic)
 W_AXIS = 7  # running principal direction of the lateral velocity (2)
-N_WORK = 9
+W_VMEAN = 9  # running mean of the world horizontal velocity over MEAN_S (2), m/s
+N_WORK = 11
 
 # ----- diagnostics per step (float64) ------------------------------------------------------------
 D_TILT = 0  # rad
@@ -69,6 +70,9 @@ TERM_NAMES = ("tilt", "rate", "effort", "task", "terminal")
 
 #: Averaging time of the chaotic task's running turning rate, s.
 CHAOS_EMA_S = 5.0
+#: Averaging time of the running mean horizontal velocity of the zigzag and chaotic tasks, s: a
+#: steady glide equals its mean and earns nothing; an oscillation faster than this does.
+MEAN_S = 4.0
 
 TASK_LAND_FLAT = 0
 TASK_ZIGZAG = 1
@@ -199,6 +203,8 @@ def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDA
     work[i, W_TURN_EMA] = 0.0
     work[i, W_AXIS] = 0.0
     work[i, W_AXIS + 1] = 0.0
+    work[i, W_VMEAN] = vx
+    work[i, W_VMEAN + 1] = vy
     b[i, K.B_T] = 0.0
     b[i, K.B_STATUS] = K.FLYING
     for j in range(3):
@@ -296,26 +302,38 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
         work[i, W_TURN] += dphi
         sense = 1.0 if work[i, W_TURN] >= 0.0 else -1.0
         return wl * sense * dphi / dt * min(h, 1.0)
+    # Fluctuation of the horizontal velocity about its running mean (zigzag and chaotic): a steady
+    # or slowly turning glide has none, so it cannot be mistaken for the oscillation asked for.
+    am = dt / MEAN_S
+    mx = (1.0 - am) * work[i, W_VMEAN] + am * vx
+    my = (1.0 - am) * work[i, W_VMEAN + 1] + am * vy
+    work[i, W_VMEAN] = mx
+    work[i, W_VMEAN + 1] = my
+    fx = vx - mx
+    fy = vy - my
     if task == TASK_ZIGZAG:
-        # Planar oscillation: lateral speed along a running principal axis, minus twice the speed
-        # across it. The axis is the leading eigenvector of the running mean of the outer product of
-        # the velocity direction, kept as a doubled-angle vector.
-        n2 = vx * vx + vy * vy
+        # Planar oscillation: the fluctuation along a running principal axis of the fluctuation,
+        # minus the fluctuation across it and half the mean drift. The axis is the leading
+        # eigenvector of the running mean of the outer product of the fluctuation's direction, kept
+        # as a doubled-angle vector.
+        n2 = fx * fx + fy * fy
         if n2 > 0.0:
-            work[i, W_AXIS] = 0.98 * work[i, W_AXIS] + 0.02 * (vx * vx - vy * vy) / n2
-            work[i, W_AXIS + 1] = 0.98 * work[i, W_AXIS + 1] + 0.02 * 2.0 * vx * vy / n2
+            work[i, W_AXIS] = 0.98 * work[i, W_AXIS] + 0.02 * (fx * fx - fy * fy) / n2
+            work[i, W_AXIS + 1] = 0.98 * work[i, W_AXIS + 1] + 0.02 * 2.0 * fx * fy / n2
         ang = 0.5 * math.atan2(work[i, W_AXIS + 1], work[i, W_AXIS])
         ex = math.cos(ang)
         ey = math.sin(ang)
-        along = (vx * ex + vy * ey) / vref
-        across = (-vx * ey + vy * ex) / vref
-        return wl * (min(abs(along), 1.0) - 2.0 * min(abs(across), 1.0))
-    # CHAOTIC: sideways motion without a persistent turning sense (that would be a helix): the
-    # lateral speed times 1 - |running mean turning rate| / (0.5 rad/s). Whether the path is
+        along = (fx * ex + fy * ey) / vref
+        across = (-fx * ey + fy * ex) / vref
+        drift = math.sqrt(mx * mx + my * my) / vref
+        return wl * (min(abs(along), 1.0) - min(abs(across), 1.0) - 0.5 * min(drift, 1.0))
+    # CHAOTIC: sideways fluctuation without a persistent turning sense (that would be a helix): the
+    # fluctuation's size times 1 - |running mean turning rate| / (0.5 rad/s). Whether the path is
     # aperiodic is the classifier's call, paid as the regime bonus at the end.
     a = dt / CHAOS_EMA_S
     work[i, W_TURN_EMA] = (1.0 - a) * work[i, W_TURN_EMA] + a * dphi / dt
-    return wl * min(h, 1.0) * (1.0 - min(1.0, abs(work[i, W_TURN_EMA]) / 0.5))
+    f = math.sqrt(fx * fx + fy * fy) / vref
+    return wl * min(f, 1.0) * (1.0 - min(1.0, abs(work[i, W_TURN_EMA]) / 0.5))
 
 
 @_jit

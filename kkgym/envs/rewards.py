@@ -18,10 +18,13 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
 
 - HELICAL: w_lateral * s * dphi/dt * min(|v_h|, 1), dphi the turning of v_h over the step and s the
   sense of the accumulated turning: steady turning one way while moving sideways.
-- ZIGZAG: w_lateral * (min(|v_along|, 1) - 2 min(|v_across|, 1)) along / across a running principal
-  axis of v_h: back-and-forth motion on one line.
-- CHAOTIC: w_lateral * min(|v_h|, 1) * (1 - min(1, |<dphi/dt>| / 0.5 rad/s)), <.> a 5 s running mean:
-  sideways motion with no persistent turning sense (a persistent one is a helix).
+- ZIGZAG: with f = v_h - <v_h>_4s the fluctuation about a 4 s running mean,
+  w_lateral * (min(|f_along|, 1) - min(|f_across|, 1) - 0.5 min(|<v_h>|, 1)) along / across a running
+  principal axis of f: back-and-forth motion on one line, without drift. A steady glide earns
+  nothing (its fluctuation is zero), which an earlier version that rewarded |v_along| did not
+  ensure: PPO learned to glide instead of zigzag.
+- CHAOTIC: w_lateral * min(|f|, 1) * (1 - min(1, |<dphi/dt>_5s| / 0.5 rad/s)): sideways fluctuation
+  with no persistent turning sense (a persistent one is a helix).
 - ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
   after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
   the dense terms only point toward it.
