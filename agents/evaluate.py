@@ -1,0 +1,678 @@
+"""Evaluate controllers (heuristics or trained SB3 models) on any kkgym task, paired by seed.
+
+Episode k of every controller is reset with seed ``seed + k``, so all controllers face the same
+initial states (and, the disturbance being drawn from the env's seeded generator, the same
+disturbance as long as the episode lasts): differences between rows of the table are paired.
+
+Command line::
+
+    python -m agents.evaluate --task FallingTorus-v0 --controllers zero random pd \\
+        ppo:runs/<run>/model.zip --episodes 200 --seed 0 --out results/
+    python -m agents.evaluate --readme README.md      # the pretrained policies' table, in place
+    python -m agents.evaluate --plot runs/<run>       # learning curve -> runs/<run>/learning_curve.png
+
+A controller spec is a heuristic name (``zero``, ``random``, ``pd``, ``sinusoidal``, ``rotating``,
+``chaotic``), optionally with constructor arguments (``pd:kp=5,kd=2``), or ``algo:path`` for a saved
+SB3 model (``ppo``, ``sac``, ``td3``, ``a2c``); VecNormalize statistics saved beside the model
+(``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``) are applied to its observations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import sys
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import heuristics as H
+from agents.common import (
+    PRETRAINED_DIR,
+    Algo,
+    SB3Controller,
+    check_env_id,
+    env_construction,
+    make_gym_vector_env,
+    read_json,
+)
+
+#: Normal quantile of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+#: Largest batch the evaluator steps at once (episodes beyond it reuse finished rows).
+MAX_BATCH = 256
+#: The pretrained policies' table (README, manifest): held-out episodes, since training resets
+#: start at seeds 0..n_envs-1 and the periodic evaluations at 1_000_000.
+README_EPISODES = 200
+README_SEED = 10_000
+README_START = "<!-- eval-table:start -->"
+README_END = "<!-- eval-table:end -->"
+#: Heuristics shown beside the trained policies, per task (Task value -> heuristic specs).
+#: The regime tasks' open-loop programs are the ones docs/regimes.md's spot checks found to give
+#: each regime on the bare torus (1 % T_g at 0.5 Hz about axis 1: zigzag; 0.5 % T_g turning in the
+#: world frame at 0.1 Hz: helical; Lorenz-driven at 0.05 % T_g); actions are fractions of 1 % T_g.
+TASK_HEURISTICS: dict[str, tuple[str, ...]] = {
+    "land_flat": ("zero", "random", "pd"),
+    "zigzag": ("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5"),
+    "helical": ("zero", "random", "rotating:amplitude=0.5,frequency_hz=0.1,frame=world"),
+    "chaotic": ("zero", "random", "chaotic:amplitude=0.05"),
+}
+
+
+# ----- episodes ----------------------------------------------------------------------------------
+@dataclass
+class Episode:
+    """One evaluated episode. Landing figures are None when the torus did not land.
+
+    ``success`` is the task's: landed flat (``info["success"]``) on the land-flat task; on a regime
+    task, the classifier called the path the task's regime (``info["regime"]``).
+    """
+
+    index: int
+    seed: int
+    success: bool
+    landed: bool
+    truncated: bool
+    steps: int
+    episode_return: float
+    effort: float  # mean |a|^2 per step, a the clipped action in [-1, 1]^3
+    tilt_at_landing_deg: float | None = None
+    landing_speed: float | None = None  # m/s
+    fall_time: float | None = None  # s
+    regime: str | None = None
+    numerical_error: bool = False
+
+
+def _info_at(infos: Mapping[str, Any], key: str, i: Any) -> Any:
+    """infos[key][i] if the vector env set it for row i (Gymnasium's ``_key`` mask), else None."""
+    if key not in infos:
+        return None
+    mask = infos.get("_" + key)
+    if mask is not None and not bool(mask[i]):
+        return None
+    v = infos[key][i]
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def run_episodes(
+    controller: Any,
+    env_id: str,
+    episodes: int,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    batch: int | None = None,
+) -> list[Episode]:
+    """Run ``episodes`` episodes of ``controller`` on ``env_id``; episode k is reset with seed
+    ``seed + k``. Episodes run side by side in one vector env of ``batch`` rows (default:
+    min(episodes, 256)); a finished row is reset with the next seed, so the results do not depend on
+    the batch size (except for stochastic controllers, whose draws are shared by the rows).
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    n = int(min(episodes, batch or MAX_BATCH))
+    target = target_regime(env_id, env_kwargs)
+    venv: Any = make_gym_vector_env(env_id, n, env_kwargs)
+    try:
+        obs, _ = venv.reset(seed=[seed + k for k in range(n)])
+        row_ep = np.arange(n)
+        next_k = n
+        active = np.ones(n, dtype=bool)
+        starts = np.ones(n, dtype=bool)
+        steps = np.zeros(n, dtype=np.int64)
+        effort = np.zeros(n)
+        ret = np.zeros(n)
+        state: Any = None
+        out: list[Episode] = []
+        while active.any():
+            action, state = controller.predict(obs, state=state, episode_start=starts,
+                                               deterministic=True)
+            a = np.clip(np.asarray(action, dtype=np.float32).reshape(n, -1), -1.0, 1.0)
+            a[~active] = 0.0
+            obs, rewards, term, trunc, infos = venv.step(a)
+            starts = np.zeros(n, dtype=bool)
+            steps += active
+            effort += np.where(active, np.sum(a.astype(np.float64) ** 2, axis=1), 0.0)
+            ret += np.where(active, rewards, 0.0)
+            done = (term | trunc) & active
+            if not done.any():
+                continue
+            for i in np.flatnonzero(done):
+                k = int(row_ep[i])
+                landed = _info_at(infos, "landed", i)
+                regime = _info_at(infos, "regime", i) or None
+                ok = regime == target if target else bool(_info_at(infos, "success", i) or False)
+                out.append(Episode(
+                    index=k, seed=seed + k, success=ok,
+                    landed=bool(term[i]) if landed is None else bool(landed),
+                    truncated=bool(trunc[i] and not term[i]),
+                    steps=int(steps[i]), episode_return=float(ret[i]),
+                    effort=float(effort[i] / max(steps[i], 1)),
+                    tilt_at_landing_deg=_opt_float(_info_at(infos, "tilt_at_landing_deg", i)),
+                    landing_speed=_opt_float(_info_at(infos, "landing_speed", i)),
+                    fall_time=_opt_float(_info_at(infos, "fall_time", i)),
+                    regime=regime,
+                    numerical_error=bool(_info_at(infos, "numerical_error", i) or False),
+                ))
+            again = done & (next_k + np.cumsum(done) - 1 < episodes)
+            active &= ~(done & ~again)
+            if again.any():
+                rows = np.flatnonzero(again)
+                seeds: list[int | None] = [None] * n
+                for i in rows:
+                    row_ep[i] = next_k
+                    seeds[i] = seed + next_k
+                    next_k += 1
+                obs, _ = venv.reset(seed=seeds, options={"reset_mask": again.copy()})
+                starts = again.copy()
+                steps[rows] = 0
+                effort[rows] = 0.0
+                ret[rows] = 0.0
+    finally:
+        venv.close()
+    out.sort(key=lambda e: e.index)
+    return out
+
+
+def target_regime(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
+    """The regime a task asks for (``"zigzag"`` for FallingTorusZigzag-v0), None for land-flat."""
+    task = task_of(env_id, env_kwargs)
+    return None if task == "land_flat" else task
+
+
+def _opt_float(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+# ----- summaries ---------------------------------------------------------------------------------
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class Summary:
+    """Aggregate figures of one controller on one task (NaN where no episode landed)."""
+
+    controller: str
+    task: str
+    episodes: int
+    seed: int
+    success_rate: float
+    success_ci95: tuple[float, float]
+    landed_rate: float
+    tilt_mean_deg: float
+    tilt_std_deg: float
+    tilt_median_deg: float
+    landing_speed_mean: float
+    landing_speed_std: float
+    effort_mean: float
+    effort_std: float
+    fall_time_mean: float
+    fall_time_std: float
+    return_mean: float
+    return_std: float
+    regimes: dict[str, float] = field(default_factory=dict)
+
+
+def _stats(xs: Sequence[float | None]) -> tuple[float, float, float]:
+    v = np.array([x for x in xs if x is not None], dtype=np.float64)
+    if v.size == 0:
+        return (math.nan, math.nan, math.nan)
+    return (float(v.mean()), float(v.std()), float(np.median(v)))
+
+
+def summarize(name: str, task: str, episodes: Sequence[Episode], seed: int) -> Summary:
+    n = len(episodes)
+    k = sum(e.success for e in episodes)
+    tilt = _stats([e.tilt_at_landing_deg for e in episodes])
+    speed = _stats([e.landing_speed for e in episodes])
+    eff = _stats([e.effort for e in episodes])
+    fall = _stats([e.fall_time for e in episodes])
+    rets = _stats([e.episode_return for e in episodes])
+    counts = Counter(e.regime for e in episodes if e.regime)
+    return Summary(
+        controller=name, task=task, episodes=n, seed=seed,
+        success_rate=k / n if n else math.nan, success_ci95=wilson_interval(k, n),
+        landed_rate=sum(e.landed for e in episodes) / n if n else math.nan,
+        tilt_mean_deg=tilt[0], tilt_std_deg=tilt[1], tilt_median_deg=tilt[2],
+        landing_speed_mean=speed[0], landing_speed_std=speed[1],
+        effort_mean=eff[0], effort_std=eff[1],
+        fall_time_mean=fall[0], fall_time_std=fall[1],
+        return_mean=rets[0], return_std=rets[1],
+        regimes={r: c / n for r, c in sorted(counts.items())},
+    )
+
+
+def _pm(m: float, s: float, digits: int) -> str:
+    return "-" if math.isnan(m) else f"{m:.{digits}f} ± {s:.{digits}f}"
+
+
+def markdown_table(summaries: Sequence[Summary]) -> str:
+    """One row per controller: success with its 95 % Wilson interval, landing figures, effort."""
+    with_regimes = any(s.regimes for s in summaries)
+    head = ["controller", "success (95 % CI)", "tilt at landing °", "median tilt °",
+            "landing speed m/s", "effort ⟨\\|a\\|²⟩", "fall time s", "return"]
+    if with_regimes:
+        head.append("regimes")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in summaries:
+        lo, hi = s.success_ci95
+        row = [
+            f"`{s.controller}`",
+            f"{100 * s.success_rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]",
+            _pm(s.tilt_mean_deg, s.tilt_std_deg, 1),
+            "-" if math.isnan(s.tilt_median_deg) else f"{s.tilt_median_deg:.1f}",
+            _pm(s.landing_speed_mean, s.landing_speed_std, 3),
+            _pm(s.effort_mean, s.effort_std, 3),
+            _pm(s.fall_time_mean, s.fall_time_std, 2),
+            _pm(s.return_mean, s.return_std, 2),
+        ]
+        if with_regimes:
+            row.append(", ".join(f"{r} {100 * f:.0f} %" for r, f in s.regimes.items()) or "-")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def table_caption(task: str, episodes: int, seed: int) -> str:
+    target = target_regime(task) if task in _registry() else None
+    what = (f"success: the path is classified `{target}`" if target else
+            "success: tilt ≤ 5° at contact")
+    return (f"**{task}**: {episodes} episodes per controller, reset seeds {seed}…"
+            f"{seed + episodes - 1} (the same for every controller); {what}.")
+
+
+def _registry() -> Any:
+    import gymnasium as gym
+
+    return gym.registry
+
+
+# ----- controllers -------------------------------------------------------------------------------
+def _parse_value(text: str) -> Any:
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def controller_label(spec: str) -> str:
+    """A short name for a controller spec (``ppo:runs/x/model.zip`` -> ``ppo:x``)."""
+    name, _, arg = spec.partition(":")
+    if name.lower() in {a.value for a in Algo} and arg:
+        p = Path(arg)
+        stem = p.name[:-4] if p.name.endswith(".zip") else p.name
+        return f"{name.lower()}:{p.parent.name if stem in ('model', 'best_model') else stem}"
+    return spec
+
+
+def make_controller(spec: str, env_id: str, seed: int = 0,
+                    env_kwargs: Mapping[str, Any] | None = None) -> Any:
+    """A controller from a spec (see the module docstring). Open-loop heuristics get the task's
+    ``control_dt``; ``random`` gets ``seed`` unless the spec gives one."""
+    name, _, arg = spec.partition(":")
+    if name.lower() in {a.value for a in Algo}:
+        if not arg:
+            raise ValueError(f"controller {spec!r}: give the model file, as {name}:PATH")
+        return SB3Controller.load(name.lower(), arg)
+    kwargs: dict[str, Any] = {}
+    if arg:
+        for item in arg.split(","):
+            key, eq, value = item.partition("=")
+            if not eq:
+                raise ValueError(f"controller {spec!r}: arguments are key=value, got {item!r}")
+            kwargs[key.strip()] = _parse_value(value.strip())
+    h = H.Heuristic(name) if name in {x.value for x in H.Heuristic} else None
+    if h is None:
+        valid = ", ".join([x.value for x in H.Heuristic] + [f"{a.value}:PATH" for a in Algo])
+        raise ValueError(f"unknown controller {spec!r}; valid: {valid}")
+    if h is H.Heuristic.RANDOM:
+        kwargs.setdefault("seed", seed)
+    if h in (H.Heuristic.SINUSOIDAL, H.Heuristic.ROTATING, H.Heuristic.CHAOTIC):
+        kw, _, _ = env_construction(env_id, env_kwargs)
+        kwargs.setdefault("control_dt", float(kw.get("control_dt", 0.025)))
+    try:
+        return H.make_heuristic(h, **kwargs)
+    except TypeError as err:
+        raise ValueError(f"controller {spec!r}: {err}") from None
+
+
+def task_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str:
+    """The task name (``land_flat``, ``zigzag``, ...) an env id is registered with."""
+    kw, _, _ = env_construction(env_id, env_kwargs)
+    t = kw.get("task", "land_flat")
+    return str(getattr(t, "value", t))
+
+
+# ----- evaluation of a set of controllers ---------------------------------------------------------
+@dataclass
+class Evaluation:
+    """Every controller's episodes and summary on one task."""
+
+    task: str
+    episodes: int
+    seed: int
+    env_kwargs: dict[str, Any]
+    summaries: list[Summary]
+    records: dict[str, list[Episode]]
+
+    def markdown(self) -> str:
+        return table_caption(self.task, self.episodes, self.seed) + "\n\n" + markdown_table(
+            self.summaries)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "task": self.task, "episodes": self.episodes, "seed": self.seed,
+            "env_kwargs": self.env_kwargs, "paired_seeds": f"episode k: reset seed {self.seed} + k",
+            "summaries": [asdict(s) for s in self.summaries],
+            "episodes_by_controller": {k: [asdict(e) for e in v] for k, v in self.records.items()},
+        }
+
+    def write(self, out_dir: str | Path, stem: str = "evaluation") -> list[Path]:
+        """Write ``{stem}.md``, ``{stem}.json``, ``{stem}.csv`` (the table) and
+        ``{stem}_episodes.csv`` (one row per controller and episode)."""
+        d = Path(out_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        paths = [d / f"{stem}.md", d / f"{stem}.json", d / f"{stem}.csv", d / f"{stem}_episodes.csv"]
+        paths[0].write_text(self.markdown() + "\n")
+        paths[1].write_text(json.dumps(_jsonable(self.to_json()), indent=2) + "\n")
+        with paths[2].open("w", newline="") as f:
+            w = csv.writer(f)
+            cols = [k for k in asdict(self.summaries[0]) if k not in ("success_ci95", "regimes")]
+            w.writerow([*cols, "success_ci95_low", "success_ci95_high", "regimes"])
+            for s in self.summaries:
+                row = asdict(s)
+                w.writerow([row[c] for c in cols] + [*s.success_ci95, json.dumps(s.regimes)])
+        with paths[3].open("w", newline="") as f:
+            w = csv.writer(f)
+            cols = list(Episode.__dataclass_fields__)
+            w.writerow(["controller", *cols])
+            for name, eps in self.records.items():
+                for e in eps:
+                    row = asdict(e)
+                    w.writerow([name] + ["" if row[c] is None else row[c] for c in cols])
+        return paths
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def evaluate_controllers(
+    controllers: Mapping[str, Any] | Sequence[str],
+    env_id: str,
+    episodes: int = 100,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    verbose: bool = False,
+) -> Evaluation:
+    """Evaluate each controller (a name -> controller mapping, or specs for
+    :func:`make_controller`) on the same seeded episodes of ``env_id``."""
+    check_env_id(env_id)
+    if not isinstance(controllers, Mapping):
+        controllers = {controller_label(s): make_controller(s, env_id, seed, env_kwargs)
+                       for s in controllers}
+    summaries, records = [], {}
+    for name, ctrl in controllers.items():
+        eps = run_episodes(ctrl, env_id, episodes, seed, env_kwargs)
+        records[name] = eps
+        summaries.append(summarize(name, env_id, eps, seed))
+        if verbose:
+            s = summaries[-1]
+            print(f"  {name}: success {100 * s.success_rate:.1f} %", file=sys.stderr)
+    return Evaluation(task=env_id, episodes=episodes, seed=seed,
+                      env_kwargs=dict(env_kwargs or {}), summaries=summaries, records=records)
+
+
+# ----- pretrained policies and the README table ---------------------------------------------------
+def load_manifest(path: str | Path | None = None) -> dict[str, Any]:
+    p = Path(path) if path is not None else PRETRAINED_DIR / "manifest.json"
+    m = read_json(p, "pretrained manifest")
+    if not isinstance(m, dict) or "policies" not in m:
+        raise ValueError(f"pretrained manifest {p} has no 'policies' list")
+    return m
+
+
+def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Path:
+    return root / str(entry["model"])
+
+
+def load_pretrained(env_id: str = "FallingTorus-v0", algo: Algo | str = Algo.PPO) -> SB3Controller:
+    """The pretrained policy for ``env_id`` and ``algo`` from ``agents/pretrained``."""
+    a = Algo(algo)
+    for entry in load_manifest()["policies"]:
+        if entry["env_id"] == env_id and entry["algo"] == a.value:
+            return SB3Controller.load(a, pretrained_path(entry))
+    raise ValueError(f"no pretrained {a.value} policy for {env_id!r} in {PRETRAINED_DIR}")
+
+
+def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
+                      verbose: bool = False) -> tuple[
+    str, list[Evaluation]
+]:
+    """Markdown evaluation tables of every pretrained policy beside its task's heuristics."""
+    manifest = load_manifest()
+    by_env: dict[str, list[dict[str, Any]]] = {}
+    for entry in manifest["policies"]:
+        by_env.setdefault(entry["env_id"], []).append(entry)
+    parts, evals = [], []
+    for env_id, entries in by_env.items():
+        try:
+            check_env_id(env_id)
+        except ValueError:
+            parts.append(f"**{env_id}**: not registered in this kkgym; skipped.")
+            continue
+        task = task_of(env_id)
+        ctrls: dict[str, Any] = {
+            s: make_controller(s, env_id, seed) for s in TASK_HEURISTICS.get(task, ("zero",))}
+        for entry in entries:
+            ctrls[f"{entry['algo']} (pretrained)"] = SB3Controller.load(
+                entry["algo"], pretrained_path(entry))
+        ev = evaluate_controllers(ctrls, env_id, episodes, seed, verbose=verbose)
+        evals.append(ev)
+        parts.append(ev.markdown())
+    cmd = "python -m agents.evaluate --readme FILE" + (
+        "" if (episodes, seed) == (README_EPISODES, README_SEED) else
+        f" --episodes {episodes} --seed {seed}")
+    text = "\n\n".join(parts) + f"\n\n_Generated by `{cmd}`._"
+    return text, evals
+
+
+def replace_between_markers(text: str, table: str) -> str | None:
+    """``text`` with the part between the eval-table markers replaced, or None without markers."""
+    i, j = text.find(README_START), text.find(README_END)
+    if i < 0 or j < 0 or j < i:
+        return None
+    return text[: i + len(README_START)] + "\n" + table + "\n" + text[j:]
+
+
+def update_readme(path: str | Path, episodes: int = README_EPISODES, seed: int = README_SEED,
+                  verbose: bool = False) -> bool:
+    """Regenerate the pretrained table in ``path`` between the markers. Returns False (and prints
+    the table) when the file or the markers are missing."""
+    table, _ = pretrained_tables(episodes, seed, verbose=verbose)
+    p = Path(path)
+    text = p.read_text() if p.is_file() else None
+    new = None if text is None else replace_between_markers(text, table)
+    if new is None:
+        print(table)
+        why = "does not exist" if text is None else (
+            f"has no {README_START} ... {README_END} markers")
+        print(f"\n{p} {why}: printed the table instead of writing it.", file=sys.stderr)
+        return False
+    p.write_text(new)
+    print(f"updated the evaluation table in {p}")
+    return True
+
+
+# ----- learning curves ---------------------------------------------------------------------------
+def _monitor_files(run_dir: Path) -> list[Path]:
+    return sorted(run_dir.glob("**/*.monitor.csv"))
+
+
+def load_learning_curve(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """Training-episode figures from a run folder: ``timesteps``, ``return``, ``success`` from the
+    monitor files (one per training session; resumed sessions continue the count) and, if
+    present, ``eval_timesteps``, ``eval_return`` (mean), ``eval_success`` from evaluations.npz."""
+    d = Path(run_dir)
+    steps, rets, succ = [], [], []
+    for f in _monitor_files(d):
+        with f.open() as fh:
+            first = fh.readline()
+            header = json.loads(first[1:]) if first.startswith("#") else {}
+            rows = list(csv.DictReader(fh))
+        m = re.search(r"_(\d+)\.monitor\.csv$", f.name)  # train.py names them by start step
+        start = int(header.get("start_timesteps") or (m.group(1) if m else 0))
+        acc = start
+        for r in rows:
+            acc += int(float(r["l"]))
+            steps.append(acc)
+            rets.append(float(r["r"]))
+            succ.append(_as_rate(r.get("is_success")))
+    out: dict[str, np.ndarray] = {}
+    if steps:
+        order = np.argsort(steps, kind="stable")
+        out["timesteps"] = np.asarray(steps)[order]
+        out["return"] = np.asarray(rets)[order]
+        out["success"] = np.asarray(succ)[order]
+    ts, er, es = [], [], []
+    for f in sorted(d.glob("**/evaluations.npz")):  # one per training session
+        with np.load(f) as data:
+            ts.append(data["timesteps"])
+            er.append(data["results"].mean(axis=1))
+            if "successes" in data and data["successes"].size:
+                es.append(data["successes"].mean(axis=1))
+    if ts:
+        t = np.concatenate(ts)
+        order = np.argsort(t, kind="stable")
+        out["eval_timesteps"] = t[order]
+        out["eval_return"] = np.concatenate(er)[order]
+        if len(es) == len(ts):
+            out["eval_success"] = np.concatenate(es)[order]
+    if not out:
+        raise ValueError(f"{d} has no monitor files (*.monitor.csv) nor evaluations.npz")
+    return out
+
+
+def _as_rate(v: str | None) -> float:
+    """A monitor CSV's is_success cell ("True", "False", "1", "0.0", or empty) as 1, 0 or NaN."""
+    if v is None or v == "":
+        return math.nan
+    low = v.strip().lower()
+    if low in ("true", "false"):
+        return float(low == "true")
+    return float(low)
+
+
+def plot_learning_curve(run_dir: str | Path, out: str | Path | None = None,
+                        window: int = 100) -> Path:
+    """Plot return and success against timesteps (rolling mean over ``window`` training episodes,
+    and the periodic evaluations) to a PNG; returns its path (default run_dir/learning_curve.png)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as err:
+        raise ImportError('plotting needs matplotlib: pip install "kkgym[plots]"') from err
+    d = Path(run_dir)
+    c = load_learning_curve(d)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    if "timesteps" in c:
+        w = max(1, min(window, len(c["return"]) // 5 or 1))
+        k = np.ones(w) / w
+        t = c["timesteps"][w - 1:]
+        ax1.plot(c["timesteps"], c["return"], ".", ms=1, alpha=0.2, color="C0")
+        ax1.plot(t, np.convolve(c["return"], k, "valid"), color="C0", label=f"training (mean of {w})")
+        if np.isfinite(c["success"]).any():
+            ax2.plot(t, np.convolve(np.nan_to_num(c["success"]), k, "valid"), color="C0",
+                     label="training")
+    if "eval_timesteps" in c:
+        ax1.plot(c["eval_timesteps"], c["eval_return"], "o-", color="C1", label="evaluation")
+        if "eval_success" in c:
+            ax2.plot(c["eval_timesteps"], c["eval_success"], "o-", color="C1", label="evaluation")
+    ax1.set(xlabel="timesteps", ylabel="episode return", title=d.name[:60])
+    ax2.set(xlabel="timesteps", ylabel="success rate", ylim=(-0.02, 1.02))
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    path = Path(out) if out is not None else d / "learning_curve.png"
+    if path.suffix != ".png":
+        path = path / "learning_curve.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# ----- command line ------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--task", default="FallingTorus-v0", help="registered env id (default %(default)s)")
+    p.add_argument("--controllers", nargs="+", default=None,
+                   help="controller specs: heuristic names (zero random pd ...) or algo:PATH "
+                        "(default: the task's heuristics)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes per controller (default 100; 200 with --readme)")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"episode k is reset with seed + k (default 0; {README_SEED} with --readme)")
+    p.add_argument("--env-kwargs", type=json.loads, default={},
+                   help='JSON of env arguments, e.g. \'{"disturbance": 0.0}\'')
+    p.add_argument("--out", default=None, help="folder for evaluation.{md,json,csv}")
+    p.add_argument("--readme", default=None, metavar="FILE",
+                   help="regenerate the pretrained policies' table between the eval-table markers "
+                        "of FILE (default episodes 200)")
+    p.add_argument("--plot", default=None, metavar="RUN_DIR",
+                   help="plot the learning curve of a run folder to PNG (to --out or the run folder)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.plot:
+            print(plot_learning_curve(args.plot, args.out))
+            return 0
+        if args.readme:
+            episodes = README_EPISODES if args.episodes is None else args.episodes
+            seed = README_SEED if args.seed is None else args.seed
+            return 0 if update_readme(args.readme, episodes, seed, verbose=True) else 1
+        specs = args.controllers or list(TASK_HEURISTICS.get(task_of(args.task), ("zero",)))
+        episodes = 100 if args.episodes is None else args.episodes
+        ev = evaluate_controllers(specs, args.task, episodes, args.seed or 0, args.env_kwargs,
+                                  verbose=True)
+    except (ValueError, ImportError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(ev.markdown())
+    if args.out:
+        for path in ev.write(args.out):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,418 @@
+"""Hand-written controllers for the falling-torus tasks, with stable-baselines3's ``predict`` interface.
+
+Every controller answers ``predict(obs, state=None, episode_start=None, deterministic=True) ->
+(action, state)`` on a single observation (13,) or a batch (N, 13), and returns float32 actions in
+[-1, 1] of shape (3,) or (N, 3), so :mod:`agents.evaluate` (and SB3's ``evaluate_policy``) treat them
+exactly like a trained policy.
+
+- :class:`ZeroTorque`, :class:`RandomTorque`: the floor any controller must beat.
+- :class:`PDLeveler`: closed-loop, from the observation alone; lands the torus flat.
+- :class:`SinusoidalTorque`, :class:`RotatingTorque`, :class:`ChaoticTorque`: open-loop torques that
+  try to induce the zigzag, helical and chaotic path regimes. They depend on time only, so they keep a
+  per-env step counter in ``state`` (an int64 array (N,)), restarted where ``episode_start`` is True.
+
+Observation layout (see :class:`kkgym.envs.FallingTorusEnv`): obs[3:6] is the body angular velocity
+over 5 rad/s; obs[6:9] is the world vertical in body coordinates.
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+OBS_DIM = 13
+ACT_DIM = 3
+#: Slices of the observation used here (names for the indices of the env's observation table).
+OMEGA = slice(3, 6)
+VERTICAL = slice(6, 9)
+WORLD_X = slice(9, 12)
+
+Obs = NDArray[np.float32]
+Action = NDArray[np.float32]
+State = NDArray[np.int64] | None
+
+
+class Axis(enum.IntEnum):
+    """A body axis of the torus: 1 and 2 lie in its plane, 3 is the symmetry axis."""
+
+    AXIS_1 = 0
+    AXIS_2 = 1
+    AXIS_3 = 2
+
+
+class Frame(enum.Enum):
+    """The frame a rotating torque turns in."""
+
+    BODY = "body"  # the torus's plane (body axes 1, 2): needs no observation
+    WORLD = "world"  # the world horizontal plane, mapped to body axes with obs[6:12]
+
+
+class ChaosSource(enum.Enum):
+    """The deterministic chaotic signal behind :class:`ChaoticTorque`."""
+
+    LORENZ = "lorenz"  # the Lorenz (1963) system, integrated alongside the episode
+    LOGISTIC = "logistic"  # the logistic map x <- r x (1 - x), one value per control step
+
+
+class Heuristic(enum.Enum):
+    """Names of the heuristics, as accepted by :func:`make_heuristic` and ``agents.evaluate``."""
+
+    ZERO = "zero"
+    RANDOM = "random"
+    PD = "pd"
+    SINUSOIDAL = "sinusoidal"
+    ROTATING = "rotating"
+    CHAOTIC = "chaotic"
+
+
+def _as_batch(observation: Any) -> tuple[NDArray[np.float32], bool]:
+    """The observation as (N, 13) float32, and whether it was a single (13,) observation."""
+    obs = np.asarray(observation, dtype=np.float32)
+    if obs.ndim == 1 and obs.shape[0] == OBS_DIM:
+        return obs[None, :], True
+    if obs.ndim == 2 and obs.shape[1] == OBS_DIM:
+        return obs, False
+    raise ValueError(f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}")
+
+
+def _finite(name: str, value: Any, low: float = -math.inf, high: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and low <= v <= high):
+        raise ValueError(f"{name} must be finite and in [{low}, {high}], got {value!r}")
+    return v
+
+
+class Controller(abc.ABC):
+    """Base class: shape handling and clipping around :meth:`_act` on a batch."""
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Action, Any]:
+        """Actions for ``observation`` (13,) or (N, 13): float32 in [-1, 1], shape (3,) or (N, 3).
+
+        ``state`` is what the previous call returned (None at the start); ``episode_start`` (N,) bool
+        marks the envs whose episode has just begun. ``deterministic`` is accepted for SB3
+        compatibility; only :class:`RandomTorque` is stochastic, and it stays so.
+        """
+        obs, single = _as_batch(observation)
+        action, new_state = self._act(obs, state, episode_start)
+        action = np.clip(action, -1.0, 1.0).astype(np.float32, copy=False)
+        return (action[0] if single else action), new_state
+
+    @abc.abstractmethod
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        """Actions (N, 3) for the batch (N, 13), and the next state."""
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({fields})"
+
+
+class ZeroTorque(Controller):
+    """No control at all: the torus falls under the disturbance alone."""
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        return np.zeros((obs.shape[0], ACT_DIM), dtype=np.float32), state
+
+
+class RandomTorque(Controller):
+    """Torques drawn uniformly in [-amplitude, amplitude]^3 at every step (seeded)."""
+
+    def __init__(self, seed: int | None = None, amplitude: float = 1.0) -> None:
+        self.seed = seed
+        self.amplitude = _finite("amplitude", amplitude, 0.0, 1.0)
+        self._rng = np.random.default_rng(seed)
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        a = self._rng.uniform(-self.amplitude, self.amplitude, size=(obs.shape[0], ACT_DIM))
+        return a.astype(np.float32), state
+
+
+class PDLeveler(Controller):
+    """Proportional-derivative leveling from the observation alone.
+
+    With z_b = obs[6:9] the world vertical in body coordinates, the torus is level when the symmetry
+    axis e3 is parallel to ±z_b. The rotation that brings e3 onto s z_b (s = sign z3, so whichever
+    face is down counts) is about e3 × s z_b = s (-z2, z1, 0), whose length is sin(tilt). So
+
+        a = (kp s (-z2) - kd Ω1', kp s z1 - kd Ω2', -spin_damping Ω3'),
+
+    with Ω' = obs[3:6] the angular velocity over 5 rad/s, clipped to [-1, 1]. The defaults landed
+    200 of 200 held-out episodes flat on FallingTorus-v0; kp = 10, kd = 3, spin_damping = 0.2 only
+    75.5 %, because a fast spin turns the error with the body faster than a lightly damped loop
+    follows (see ``docs/baselines.md``).
+    """
+
+    def __init__(self, kp: float = 10.0, kd: float = 10.0, spin_damping: float = 3.0) -> None:
+        self.kp = _finite("kp", kp, 0.0)
+        self.kd = _finite("kd", kd, 0.0)
+        self.spin_damping = _finite("spin_damping", spin_damping, 0.0)
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        z = obs[:, VERTICAL].astype(np.float64)
+        w = obs[:, OMEGA].astype(np.float64)
+        s = np.where(z[:, 2] >= 0.0, 1.0, -1.0)
+        a = np.empty((obs.shape[0], ACT_DIM))
+        a[:, 0] = self.kp * s * -z[:, 1] - self.kd * w[:, 0]
+        a[:, 1] = self.kp * s * z[:, 0] - self.kd * w[:, 1]
+        a[:, 2] = -self.spin_damping * w[:, 2]
+        return a, state
+
+
+class OpenLoopTorque(Controller):
+    """A torque that depends only on the time since release, t = k control_dt at step k.
+
+    ``state`` is the per-env step counter (N,) int64: None starts every env at 0, and
+    ``episode_start[i]`` restarts env i. The action returned is the one for step k (held over
+    [k dt, (k + 1) dt)), and the returned state is k + 1.
+    """
+
+    def __init__(self, control_dt: float = 0.025) -> None:
+        self.control_dt = _finite("control_dt", control_dt, 0.0)
+        if self.control_dt <= 0.0:
+            raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        n = obs.shape[0]
+        if state is None:
+            steps = np.zeros(n, dtype=np.int64)
+        else:
+            steps = np.array(state, dtype=np.int64).reshape(-1)
+            if steps.shape != (n,):
+                raise ValueError(
+                    f"state must be the step counters returned by the previous call, shape ({n},), "
+                    f"got shape {np.shape(state)}"
+                )
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if start.shape not in ((n,), (1,)):
+                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+            steps = np.where(start, 0, steps)
+        return self.torque(steps), steps + 1
+
+    @abc.abstractmethod
+    def torque(self, steps: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Actions (N, 3) at the given step counters (N,)."""
+
+    def times(self, steps: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Times since release (s) of step counters."""
+        return np.asarray(steps, dtype=np.float64) * self.control_dt
+
+
+class SinusoidalTorque(OpenLoopTorque):
+    """a_axis(t) = amplitude sin(2 pi f t + phase) on one body axis, zero on the others.
+
+    Rocking the torus about an in-plane axis at a steady frequency is meant to induce the zigzag
+    (planar fluttering) regime.
+    """
+
+    def __init__(self, amplitude: float = 1.0, frequency_hz: float = 1.0,
+                 axis: Axis | int = Axis.AXIS_1, control_dt: float = 0.025,
+                 phase: float = 0.0) -> None:
+        super().__init__(control_dt)
+        self.amplitude = _finite("amplitude", amplitude, 0.0, 1.0)
+        self.frequency_hz = _finite("frequency_hz", frequency_hz, 0.0)
+        try:
+            self.axis = Axis(axis)
+        except ValueError:
+            raise ValueError(f"axis must be an Axis (0, 1 or 2), got {axis!r}") from None
+        self.phase = _finite("phase", phase)
+
+    def torque(self, steps: NDArray[np.int64]) -> NDArray[np.float64]:
+        a = np.zeros((steps.shape[0], ACT_DIM))
+        a[:, self.axis] = self.amplitude * np.sin(
+            2.0 * math.pi * self.frequency_hz * self.times(steps) + self.phase)
+        return a
+
+
+class RotatingTorque(OpenLoopTorque):
+    """A torque of fixed size turning at ``frequency_hz``, meant to make the tilted axis precess
+    (the helical regime). Negative f turns the other way.
+
+    - ``Frame.BODY``: a(t) = amplitude (cos 2 pi f t, sin 2 pi f t, 0) in body axes.
+    - ``Frame.WORLD``: the torque amplitude (cos 2 pi f t, sin 2 pi f t, 0) in world axes, expressed
+      in body axes with the observed orientation (world x = obs[9:12], world y = z x x in body
+      coordinates). The clock is still open loop; only the frame change reads the observation.
+    """
+
+    def __init__(self, amplitude: float = 1.0, frequency_hz: float = 1.0,
+                 control_dt: float = 0.025, frame: Frame | str = Frame.BODY) -> None:
+        super().__init__(control_dt)
+        self.amplitude = _finite("amplitude", amplitude, 0.0, 1.0)
+        self.frequency_hz = _finite("frequency_hz", frequency_hz)
+        try:
+            self.frame = Frame(frame)
+        except ValueError:
+            valid = ", ".join(repr(f.value) for f in Frame)
+            raise ValueError(f"frame must be one of {valid}, got {frame!r}") from None
+        self._obs: NDArray[np.float32] | None = None
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        self._obs = obs
+        return super()._act(obs, state, episode_start)
+
+    def torque(self, steps: NDArray[np.int64]) -> NDArray[np.float64]:
+        phi = 2.0 * math.pi * self.frequency_hz * self.times(steps)
+        c, s = self.amplitude * np.cos(phi), self.amplitude * np.sin(phi)
+        if self.frame is Frame.WORLD and self._obs is not None:
+            z = self._obs[:, VERTICAL].astype(np.float64)
+            x = self._obs[:, WORLD_X].astype(np.float64)
+            y = np.cross(z, x)
+            return c[:, None] * x + s[:, None] * y
+        a = np.zeros((steps.shape[0], ACT_DIM))
+        a[:, 0] = c
+        a[:, 1] = s
+        return a
+
+
+#: Lorenz (1963) parameters and the scales that map its attractor (|x| <~ 20, |y| <~ 27,
+#: z in ~[1, 48]) to about [-1, 1].
+LORENZ_SIGMA, LORENZ_RHO, LORENZ_BETA = 10.0, 28.0, 8.0 / 3.0
+_LORENZ_SCALE = np.array([20.0, 27.0, 24.0])
+_LORENZ_CENTRE = np.array([0.0, 0.0, 24.0])
+#: Lorenz time units discarded before use, so the signal starts on the attractor.
+_LORENZ_TRANSIENT = 20.0
+_LORENZ_SUBSTEPS = 10
+#: Logistic-map parameter: fully chaotic but below 4, where rounding can land on the fixed point 0.
+LOGISTIC_R = 3.99
+
+
+class ChaoticTorque(OpenLoopTorque):
+    """A deterministic but aperiodic open-loop torque, meant to induce the chaotic regime.
+
+    - ``ChaosSource.LORENZ``: the Lorenz system (sigma 10, rho 28, beta 8/3) is integrated alongside
+      the episode, ``time_scale`` Lorenz time units per second, by RK4 with 10 substeps per control
+      step from a seeded point on the attractor; a = amplitude (x/20, y/27, (z - 24)/24), clipped.
+    - ``ChaosSource.LOGISTIC``: three logistic maps x <- 3.99 x (1 - x) from seeded starts, one
+      iterate per ``hold_steps`` control steps (held in between); a = amplitude (2x - 1).
+
+    The signal is a function of the step counter only (computed once, extended on demand), so every
+    episode with the same seed sees the same torque sequence.
+    """
+
+    def __init__(self, amplitude: float = 1.0, seed: int = 0,
+                 source: ChaosSource | str = ChaosSource.LORENZ, control_dt: float = 0.025,
+                 time_scale: float = 1.0, hold_steps: int = 1) -> None:
+        super().__init__(control_dt)
+        self.amplitude = _finite("amplitude", amplitude, 0.0, 1.0)
+        self.seed = int(seed)
+        try:
+            self.source = ChaosSource(source)
+        except ValueError:
+            valid = ", ".join(repr(s.value) for s in ChaosSource)
+            raise ValueError(f"source must be one of {valid}, got {source!r}") from None
+        self.time_scale = _finite("time_scale", time_scale, 0.0)
+        if self.time_scale <= 0.0:
+            raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
+        if isinstance(hold_steps, bool) or not isinstance(hold_steps, (int, np.integer)) \
+                or hold_steps < 1:
+            raise ValueError(f"hold_steps must be an integer >= 1, got {hold_steps!r}")
+        self.hold_steps = int(hold_steps)
+        rng = np.random.default_rng(self.seed)
+        if self.source is ChaosSource.LORENZ:
+            x = np.array([1.0, 1.0, 20.0]) + rng.normal(0.0, 1.0, 3)
+            h = 0.01
+            for _ in range(int(_LORENZ_TRANSIENT / h)):
+                x = _lorenz_rk4(x, h)
+            self._x = x
+        else:
+            self._x = rng.uniform(0.05, 0.95, 3)
+        self._signal = np.zeros((0, ACT_DIM))
+
+    def _extend(self, n: int) -> None:
+        """Compute the signal up to step n - 1 (at least doubling, so extension is amortised)."""
+        old = self._signal.shape[0]
+        new = max(n, 2 * old, 1024)
+        out = np.empty((new - old, ACT_DIM))
+        x = self._x
+        if self.source is ChaosSource.LORENZ:
+            h = self.control_dt * self.time_scale / _LORENZ_SUBSTEPS
+            for k in range(new - old):
+                out[k] = (x - _LORENZ_CENTRE) / _LORENZ_SCALE
+                for _ in range(_LORENZ_SUBSTEPS):
+                    x = _lorenz_rk4(x, h)
+        else:
+            for k in range(new - old):
+                out[k] = 2.0 * x - 1.0
+                if (old + k + 1) % self.hold_steps == 0:
+                    x = LOGISTIC_R * x * (1.0 - x)
+        self._x = x
+        self._signal = np.concatenate([self._signal, np.clip(out, -1.0, 1.0)])
+
+    def torque(self, steps: NDArray[np.int64]) -> NDArray[np.float64]:
+        if steps.size and int(steps.max()) >= self._signal.shape[0]:
+            self._extend(int(steps.max()) + 1)
+        return self.amplitude * self._signal[steps]
+
+
+def _lorenz(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.array([LORENZ_SIGMA * (x[1] - x[0]), x[0] * (LORENZ_RHO - x[2]) - x[1],
+                     x[0] * x[1] - LORENZ_BETA * x[2]])
+
+
+def _lorenz_rk4(x: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    k1 = _lorenz(x)
+    k2 = _lorenz(x + 0.5 * h * k1)
+    k3 = _lorenz(x + 0.5 * h * k2)
+    k4 = _lorenz(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+_FACTORIES: dict[Heuristic, type[Controller]] = {
+    Heuristic.ZERO: ZeroTorque,
+    Heuristic.RANDOM: RandomTorque,
+    Heuristic.PD: PDLeveler,
+    Heuristic.SINUSOIDAL: SinusoidalTorque,
+    Heuristic.ROTATING: RotatingTorque,
+    Heuristic.CHAOTIC: ChaoticTorque,
+}
+
+
+def make_heuristic(name: Heuristic | str, **kwargs: Any) -> Controller:
+    """A heuristic by name (``Heuristic`` or its value, e.g. ``"pd"``), with constructor kwargs."""
+    try:
+        h = Heuristic(name)
+    except ValueError:
+        valid = ", ".join(repr(x.value) for x in Heuristic)
+        raise ValueError(f"unknown heuristic {name!r}; valid names: {valid}") from None
+    return _FACTORIES[h](**kwargs)
+
+
+__all__ = [
+    "Axis",
+    "ChaosSource",
+    "ChaoticTorque",
+    "Controller",
+    "Frame",
+    "Heuristic",
+    "OpenLoopTorque",
+    "PDLeveler",
+    "RandomTorque",
+    "RotatingTorque",
+    "SinusoidalTorque",
+    "ZeroTorque",
+    "make_heuristic",
+]

@@ -1,0 +1,108 @@
+"""agents.evaluate: paired seeds, the vector runner against a single-env loop, tables and files."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
+
+import kkgym  # noqa: F401
+from agents import evaluate as E
+from agents import heuristics as H
+
+
+def test_wilson_interval_known_values() -> None:
+    lo, hi = E.wilson_interval(95, 100)
+    assert lo == pytest.approx(0.8882, abs=1e-4) and hi == pytest.approx(0.9785, abs=1e-4)
+    lo, hi = E.wilson_interval(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
+    assert E.wilson_interval(10, 10)[1] == pytest.approx(1.0)
+
+
+def test_vector_runner_equals_single_env_loop() -> None:
+    """Episode k of the batched runner is the single env reset with seed + k, step for step."""
+    pd = H.PDLeveler()
+    eps = E.run_episodes(pd, "FallingTorus-v0", 4, seed=10, batch=2)
+    env = gym.make("FallingTorus-v0")
+    for e in eps:
+        obs, _ = env.reset(seed=e.seed)
+        ret, n, effort = 0.0, 0, 0.0
+        while True:
+            a, _ = pd.predict(obs)
+            obs, r, term, trunc, info = env.step(a)
+            ret, n, effort = ret + r, n + 1, effort + float(np.sum(a.astype(np.float64) ** 2))
+            if term or trunc:
+                break
+        assert e.seed == 10 + e.index
+        assert (e.steps, e.success) == (n, info["success"])
+        assert e.episode_return == pytest.approx(ret, rel=1e-9, abs=1e-12)
+        assert e.effort == pytest.approx(effort / n)
+        assert e.tilt_at_landing_deg == pytest.approx(info["tilt_at_landing_deg"])
+
+
+def test_results_do_not_depend_on_the_batch_size() -> None:
+    ctrl = H.SinusoidalTorque(0.5, 1.0)  # open loop: the per-row clocks must restart on reuse
+    a = E.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=5)
+    b = E.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=2)
+    assert [x.index for x in a] == list(range(5))
+    assert a == b
+
+
+def test_evaluate_controllers_writes_the_table(tmp_path: Path) -> None:
+    ev = E.evaluate_controllers(["zero", "pd:kp=10,kd=10"], "FallingTorus-v0", episodes=3, seed=0)
+    names = [s.controller for s in ev.summaries]
+    assert names == ["zero", "pd:kp=10,kd=10"]
+    md = ev.markdown()
+    assert "success (95 % CI)" in md and "`pd:kp=10,kd=10`" in md
+    paths = ev.write(tmp_path)
+    assert [p.name for p in paths] == ["evaluation.md", "evaluation.json", "evaluation.csv",
+                                       "evaluation_episodes.csv"]
+    data = json.loads(paths[1].read_text())
+    assert data["summaries"][0]["episodes"] == 3
+    assert len(data["episodes_by_controller"]["zero"]) == 3
+    assert paths[2].read_text().count("\n") == 3  # header + 2 controllers
+    assert paths[3].read_text().count("\n") == 7  # header + 2 x 3 episodes
+
+
+def test_controller_specs() -> None:
+    assert isinstance(E.make_controller("pd:kp=5,kd=2", "FallingTorus-v0"), H.PDLeveler)
+    s = E.make_controller("sinusoidal:frequency_hz=3", "FallingTorus-v0",
+                          env_kwargs={"control_dt": 0.05})
+    assert isinstance(s, H.SinusoidalTorque) and s.control_dt == 0.05 and s.frequency_hz == 3
+    with pytest.raises(ValueError, match="unknown controller"):
+        E.make_controller("lqr", "FallingTorus-v0")
+    with pytest.raises(ValueError, match="does not exist"):
+        E.make_controller("ppo:/nonexistent/model.zip", "FallingTorus-v0")
+    with pytest.raises(ValueError, match="not registered"):
+        E.evaluate_controllers(["zero"], "NoSuchTask-v0", episodes=1)
+    assert E.controller_label("ppo:runs/abc/model.zip") == "ppo:abc"
+
+
+def test_readme_markers(tmp_path: Path) -> None:
+    text = f"# T\n\nbefore\n{E.README_START}\nold table\n{E.README_END}\nafter\n"
+    new = E.replace_between_markers(text, "| new |")
+    assert new == f"# T\n\nbefore\n{E.README_START}\n| new |\n{E.README_END}\nafter\n"
+    assert E.replace_between_markers("no markers here", "x") is None
+
+
+def test_learning_curve_from_monitor_files(tmp_path: Path) -> None:
+    mon = tmp_path / "monitor"
+    mon.mkdir()
+    for start in (0, 1000):
+        rows = "".join(f"{r},{250},{i},{r > 0}\n" for i, r in enumerate([-5.0, 1.0, 9.0]))
+        (mon / f"train_{start:010d}.monitor.csv").write_text(
+            '#{"t_start": 0, "env_id": "x"}\nr,l,t,is_success\n' + rows)
+    c = E.load_learning_curve(tmp_path)
+    np.testing.assert_array_equal(c["timesteps"], [250, 500, 750, 1250, 1500, 1750])
+    np.testing.assert_array_equal(c["success"], [0, 1, 1, 0, 1, 1])
+    pytest.importorskip("matplotlib")
+    png = E.plot_learning_curve(tmp_path)
+    assert png.name == "learning_curve.png" and png.stat().st_size > 1000
+    with pytest.raises(ValueError, match="no monitor files"):
+        E.load_learning_curve(tmp_path / "monitor" / "nothing")

@@ -1,0 +1,209 @@
+"""The heuristic controllers: SB3's predict interface, leveling, and the open-loop clocks."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
+
+import kkgym  # noqa: F401
+from agents import heuristics as H
+
+ALL = [
+    H.ZeroTorque(),
+    H.RandomTorque(seed=0),
+    H.PDLeveler(),
+    H.SinusoidalTorque(0.5, 2.0, H.Axis.AXIS_2),
+    H.RotatingTorque(0.8, 1.0),
+    H.ChaoticTorque(1.0, seed=1),
+    H.ChaoticTorque(1.0, seed=1, source=H.ChaosSource.LOGISTIC),
+]
+
+
+def _obs(n: int, seed: int = 0) -> np.ndarray:
+    env = gym.make("FallingTorus-v0")
+    return np.stack([env.reset(seed=seed + i)[0] for i in range(n)])
+
+
+@pytest.mark.parametrize("ctrl", ALL, ids=lambda c: type(c).__name__)
+def test_predict_single_and_batch(ctrl: H.Controller) -> None:
+    obs = _obs(5)
+    a1, s1 = ctrl.predict(obs[0])
+    assert a1.shape == (3,) and a1.dtype == np.float32
+    ab, sb = ctrl.predict(obs, state=None, episode_start=np.ones(5, dtype=bool),
+                          deterministic=True)
+    assert ab.shape == (5, 3) and ab.dtype == np.float32
+    assert np.all(np.abs(ab) <= 1.0) and np.all(np.abs(a1) <= 1.0)
+    if isinstance(ctrl, H.OpenLoopTorque):
+        assert np.array_equal(sb, np.ones(5, dtype=np.int64))
+        assert np.array_equal(s1, np.ones(1, dtype=np.int64))
+    else:
+        assert sb is None and s1 is None
+    if not isinstance(ctrl, H.RandomTorque):  # the batch rows are the single predictions
+        np.testing.assert_array_equal(ctrl.predict(obs[3])[0], ab[3])
+
+
+def test_bad_shapes_raise() -> None:
+    with pytest.raises(ValueError, match="shape"):
+        H.PDLeveler().predict(np.zeros(12))
+    with pytest.raises(ValueError, match="state"):
+        H.SinusoidalTorque().predict(np.zeros((3, 13)), state=np.zeros(2, dtype=np.int64))
+
+
+def test_pd_torque_by_hand() -> None:
+    """Tilted about body axis 1 (z_b = (0, sin t, cos t)): the torque is about -axis 1, saturated;
+    upside down (z3 < 0) the sign flips, so the nearer face is brought down."""
+    pd = H.PDLeveler(kp=10.0, kd=0.0, spin_damping=0.0)
+    obs = np.zeros((2, 13), dtype=np.float32)
+    t = np.radians(3.0)
+    obs[0, 6:9] = (0.0, np.sin(t), np.cos(t))
+    obs[1, 6:9] = (0.0, np.sin(t), -np.cos(t))
+    a, _ = pd.predict(obs)
+    np.testing.assert_allclose(a[0], [-10 * np.sin(t), 0, 0], rtol=1e-6)
+    np.testing.assert_allclose(a[1], [10 * np.sin(t), 0, 0], rtol=1e-6)
+    obs[:, 6:9] = (0.0, 0.0, 1.0)
+    obs[:, 3:6] = (0.01, -0.02, 0.1)
+    a, _ = H.PDLeveler(kp=1.0, kd=2.0, spin_damping=3.0).predict(obs)
+    np.testing.assert_allclose(a[0], [-0.02, 0.04, -0.3], rtol=1e-5)
+
+
+def _land(ctrl: H.Controller, seed: int, tilt_deg: float | None = None) -> dict:
+    env = gym.make("FallingTorus-v0")
+    obs, _ = env.reset(seed=seed, options=None if tilt_deg is None else {"tilt_deg": tilt_deg})
+    state, start = None, np.array([True])
+    while True:
+        a, state = ctrl.predict(obs, state=state, episode_start=start)
+        start = np.array([False])
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            return info
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pd_levels_a_tilted_torus(seed: int) -> None:
+    info = _land(H.PDLeveler(), seed, tilt_deg=60.0)
+    assert info["landed"] and info["success"], info
+    assert info["tilt_at_landing_deg"] < 5.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_zero_torque_from_60_degrees_fails(seed: int) -> None:
+    info = _land(H.ZeroTorque(), seed, tilt_deg=60.0)
+    assert info["landed"] and not info["success"]
+    assert info["tilt_at_landing_deg"] > 20.0
+
+
+def test_pd_success_on_seeded_episodes() -> None:
+    from agents.evaluate import run_episodes
+
+    eps = run_episodes(H.PDLeveler(), "FallingTorus-v0", 20, seed=0)
+    assert sum(e.success for e in eps) >= 19
+
+
+def _sequence(ctrl: H.OpenLoopTorque, n: int, batch: int = 1) -> np.ndarray:
+    obs = np.zeros((batch, 13), dtype=np.float32)
+    state, out = None, []
+    for _ in range(n):
+        a, state = ctrl.predict(obs, state=state)
+        out.append(a)
+    return np.stack(out)  # (n, batch, 3)
+
+
+def test_sinusoid_has_the_stated_frequency() -> None:
+    """f = 2 Hz at dt = 25 ms: period 20 steps, sign flip after 10, on the chosen axis only."""
+    s = H.SinusoidalTorque(amplitude=0.7, frequency_hz=2.0, axis=H.Axis.AXIS_2, control_dt=0.025)
+    a = _sequence(s, 100)[:, 0]
+    np.testing.assert_allclose(a[20:], a[:-20], atol=1e-6)
+    np.testing.assert_allclose(a[10:], -a[:-10], atol=1e-6)
+    assert np.all(a[:, [0, 2]] == 0.0)
+    assert np.isclose(np.abs(a[:, 1]).max(), 0.7, atol=1e-6)
+    spectrum = np.abs(np.fft.rfft(a[:, 1]))
+    freqs = np.fft.rfftfreq(100, d=0.025)
+    assert np.isclose(freqs[np.argmax(spectrum)], 2.0)
+
+
+def test_rotating_torque_turns_in_the_plane() -> None:
+    r = H.RotatingTorque(amplitude=0.5, frequency_hz=1.0, control_dt=0.025)  # 40 steps a turn
+    a = _sequence(r, 120)[:, 0]
+    np.testing.assert_allclose(np.hypot(a[:, 0], a[:, 1]), 0.5, rtol=1e-6)
+    assert np.all(a[:, 2] == 0.0)
+    np.testing.assert_allclose(a[40:], a[:-40], atol=1e-6)
+    # a quarter turn later the torque has turned +90 degrees: (x, y) -> (-y, x)
+    np.testing.assert_allclose(a[10:, 0], -a[:-10, 1], atol=1e-6)
+    np.testing.assert_allclose(a[10:, 1], a[:-10, 0], atol=1e-6)
+
+
+@pytest.mark.parametrize("ctrl", [H.SinusoidalTorque(1.0, 1.5), H.RotatingTorque(1.0, 0.7),
+                                  H.ChaoticTorque(1.0, seed=3),
+                                  H.ChaoticTorque(1.0, seed=3, source="logistic")],
+                         ids=lambda c: type(c).__name__ + getattr(c, "source", H.ChaosSource.LORENZ).value)
+def test_open_loop_respects_episode_start(ctrl: H.OpenLoopTorque) -> None:
+    """Env 0 restarts at step 7 and replays the sequence from its start; env 1 carries on."""
+    ref = _sequence(ctrl, 20)[:, 0]
+    obs = np.zeros((2, 13), dtype=np.float32)
+    state, out = None, []
+    for k in range(20):
+        start = np.array([k == 7, False])
+        a, state = ctrl.predict(obs, state=state, episode_start=start)
+        out.append(a)
+    seq = np.stack(out)
+    np.testing.assert_array_equal(seq[:, 1], ref)
+    np.testing.assert_array_equal(seq[7:, 0], ref[:13])
+    assert np.array_equal(state, np.array([13, 20]))
+
+
+def test_chaotic_torque_is_aperiodic_bounded_and_seeded() -> None:
+    for source in H.ChaosSource:
+        a = _sequence(H.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
+        assert np.all(np.abs(a) <= 0.9 + 1e-12)
+        assert a.std(axis=0).min() > 0.05  # it moves on every axis
+        for p in range(1, 200):  # no exact period
+            assert not np.allclose(a[p:], a[:-p], atol=1e-3)
+        b = _sequence(H.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
+        c = _sequence(H.ChaoticTorque(0.9, seed=1, source=source), 800)[:, 0]
+        np.testing.assert_array_equal(a, b)
+        assert not np.allclose(a, c)
+
+
+def test_random_torque_is_seeded() -> None:
+    obs = np.zeros((4, 13), dtype=np.float32)
+    a = H.RandomTorque(seed=5).predict(obs)[0]
+    b = H.RandomTorque(seed=5).predict(obs)[0]
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, H.RandomTorque(seed=6).predict(obs)[0])
+
+
+def test_make_heuristic_and_enums() -> None:
+    assert isinstance(H.make_heuristic("pd", kp=5.0), H.PDLeveler)
+    assert isinstance(H.make_heuristic(H.Heuristic.ROTATING), H.RotatingTorque)
+    with pytest.raises(ValueError, match="unknown heuristic"):
+        H.make_heuristic("bang-bang")
+    with pytest.raises(ValueError, match="axis"):
+        H.SinusoidalTorque(axis=3)
+    with pytest.raises(ValueError, match="source"):
+        H.ChaoticTorque(source="henon")
+    with pytest.raises(ValueError, match="control_dt"):
+        H.RotatingTorque(control_dt=0.0)
+    with pytest.raises(ValueError, match="amplitude"):
+        H.SinusoidalTorque(amplitude=2.0)
+
+
+def test_world_frame_rotating_torque_turns_in_the_world() -> None:
+    """With R (body -> world) from a random rotation, obs[6:9] = row 3 of R and obs[9:12] = row 1:
+    the body torque, rotated to the world, is amplitude (cos 2 pi f t, sin 2 pi f t, 0)."""
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    R = q * np.sign(np.linalg.det(q))  # a proper rotation
+    obs = np.zeros((1, 13), dtype=np.float32)
+    obs[0, 6:9], obs[0, 9:12] = R[2], R[0]
+    r = H.RotatingTorque(amplitude=0.5, frequency_hz=0.1, control_dt=0.05, frame=H.Frame.WORLD)
+    state = None
+    for k in range(30):
+        a, state = r.predict(obs, state=state)
+        phi = 2 * np.pi * 0.1 * 0.05 * k
+        np.testing.assert_allclose(R @ a[0], [0.5 * np.cos(phi), 0.5 * np.sin(phi), 0.0], atol=1e-6)

@@ -1,0 +1,204 @@
+"""train.py: tiny runs of every algorithm, checkpoints, --resume, errors, and SIGINT."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # train.py and agents/ live at the repo root, not in the package
+
+import train  # noqa: E402
+from agents import common  # noqa: E402
+
+pytest.importorskip("stable_baselines3")
+
+ENV = "FallingTorus-v0"
+#: Tiny networks and budgets: every run here is a few hundred steps.
+TINY = {
+    "ppo": {"n_envs": 4, "n_timesteps": 256, "policy": "MlpPolicy", "n_steps": 16,
+            "batch_size": 32, "n_epochs": 1, "normalize": "{'norm_obs': True, 'norm_reward': True}",
+            "policy_kwargs": "dict(net_arch=[8])"},
+    "a2c": {"n_envs": 4, "n_timesteps": 256, "policy": "MlpPolicy", "n_steps": 8,
+            "normalize": True, "policy_kwargs": "dict(net_arch=[8])"},
+    "sac": {"n_envs": 2, "n_timesteps": 256, "policy": "MlpPolicy", "learning_starts": 32,
+            "batch_size": 16, "buffer_size": 1000, "policy_kwargs": "dict(net_arch=[8])"},
+    "td3": {"n_envs": 2, "n_timesteps": 256, "policy": "MlpPolicy", "learning_starts": 32,
+            "batch_size": 16, "buffer_size": 1000, "noise_type": "normal", "noise_std": 0.1,
+            "policy_kwargs": "dict(net_arch=[8])"},
+}
+QUICK = ["--no-progress-bar", "--final-eval-episodes", "2", "--no-compare", "--eval-freq", "0"]
+
+
+def _hp(tmp_path: Path, algo: str, **over: object) -> Path:
+    import yaml
+
+    p = tmp_path / f"{algo}.yml"
+    p.write_text(yaml.safe_dump({ENV: {**TINY[algo], **over}}))
+    return p
+
+
+def _run(tmp_path: Path, algo: str, name: str, *extra: str, **hp: object) -> train.RunResult:
+    return train.main(["--algo", algo, "--hyperparams", str(_hp(tmp_path, algo, **hp)),
+                       "--run-dir", str(tmp_path / name), *QUICK, *extra])
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "td3"])
+def test_tiny_run_writes_a_loadable_model(tmp_path: Path, algo: str) -> None:
+    extra = ["--eval-freq", "128", "--eval-episodes", "2"] if algo == "ppo" else ["--no-tensorboard"]
+    r = _run(tmp_path, algo, "run", "--checkpoint-freq", "128", *extra)
+    assert not r.interrupted and r.num_timesteps >= 256 and r.total_timesteps == 256
+    d = r.run_dir
+    for f in ("args.json", "status.json", "model.zip", "evaluation.json", "evaluation.md",
+              "checkpoints/latest.json"):
+        assert (d / f).is_file(), f
+    assert list((d / "monitor").glob("*.monitor.csv"))
+    assert (d / "vecnormalize.pkl").is_file() == (algo in ("ppo", "a2c"))
+    assert (d / "tb").is_dir() == (algo == "ppo")
+    if algo == "ppo":
+        assert list((d / "evaluations").glob("*/evaluations.npz"))
+    model = common.Algo(algo).sb3_class().load(d / "model.zip", device="cpu")
+    assert model.num_timesteps == r.num_timesteps
+    ck = train.find_checkpoint(d)
+    assert ck.num_timesteps == r.num_timesteps
+    assert (ck.replay_buffer is not None) == (algo in ("sac", "td3"))
+    args = json.loads((d / "args.json").read_text())
+    assert args["resolved"]["total_timesteps"] == 256 and args["args"]["algo"] == algo
+    ev = json.loads((d / "evaluation.json").read_text())
+    assert ev["summaries"][0]["episodes"] == 2
+    # the controller of the final table reloads from the run folder, with its statistics
+    ctrl = common.SB3Controller.load(algo, d / "model.zip")
+    assert (ctrl.obs_normalizer is not None) == (algo in ("ppo", "a2c"))
+
+
+def _drop_latest_checkpoint(run_dir: Path) -> None:
+    """Leave only the first checkpoint, as if the run had died after writing it."""
+    ck = run_dir / "checkpoints"
+    metas = sorted(ck.glob("ckpt_*.json"))
+    assert len(metas) >= 2
+    for m in metas[1:]:
+        for p in ck.glob(m.stem + ".*"):
+            p.unlink()
+    (ck / "latest.json").unlink()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_resume_continues_to_the_same_total(tmp_path: Path, algo: str) -> None:
+    r = _run(tmp_path, algo, "run", "--checkpoint-freq", "128", "--no-tensorboard")
+    _drop_latest_checkpoint(r.run_dir)
+    first = train.find_checkpoint(r.run_dir)
+    assert 0 < first.num_timesteps < 256
+    r2 = train.main(["--resume", str(r.run_dir), "--no-progress-bar"])
+    assert not r2.interrupted and r2.total_timesteps == 256
+    assert r2.num_timesteps == r.num_timesteps  # the same schedule of rollouts as uninterrupted
+    assert len(list((r.run_dir / "monitor").glob("*.monitor.csv"))) == 2
+    if algo == "sac":  # the replay buffer came back: it holds every step, not only the new ones
+        import pickle
+
+        buf = pickle.loads(train.find_checkpoint(r.run_dir).replay_buffer.read_bytes())
+        assert buf.size() * buf.n_envs == 256
+
+
+def test_resume_refuses_changed_arguments(tmp_path: Path) -> None:
+    r = _run(tmp_path, "ppo", "run", "--no-tensorboard")
+    with pytest.raises(train.TrainError, match="--total-timesteps"):
+        train.main(["--resume", str(r.run_dir), "--total-timesteps", "999"])
+    with pytest.raises(train.TrainError, match="already holds a run"):
+        _run(tmp_path, "ppo", "run")
+
+
+def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    r = _run(tmp_path, "ppo", "run", "--no-tensorboard")
+    ck = train.find_checkpoint(r.run_dir)
+    ck.model.write_bytes(b"PK\x03\x04 this is not a zip archive")
+    with pytest.raises(ValueError, match=re.escape(ck.model.name)) as err:
+        train.main(["--resume", str(r.run_dir), "--no-progress-bar"])
+    assert "corrupt" in str(err.value)
+    ck.model.unlink()
+    with pytest.raises(ValueError, match="does not exist"):
+        train.main(["--resume", str(r.run_dir)])
+    latest = r.run_dir / "checkpoints" / "latest.json"
+    latest.write_text("{not json")
+    with pytest.raises(ValueError, match=r"latest\.json"):
+        train.main(["--resume", str(r.run_dir)])
+    # the command reports it without a traceback
+    assert train.cli(["--resume", str(r.run_dir)]) == 2
+    with pytest.raises(ValueError, match="does not exist"):
+        train.main(["--resume", str(tmp_path / "nowhere")])
+
+
+def test_atomic_write_leaves_old_file_on_failure(tmp_path: Path) -> None:
+    p = tmp_path / "f.bin"
+    train.atomic_write(p, lambda f: f.write(b"old"))
+
+    def boom(f: object) -> None:
+        f.write(b"partial")  # type: ignore[attr-defined]
+        raise RuntimeError("disk on fire")
+
+    with pytest.raises(RuntimeError):
+        train.atomic_write(p, boom)
+    assert p.read_bytes() == b"old"
+    assert [x.name for x in tmp_path.iterdir()] == ["f.bin"]  # no temporary file left behind
+
+
+def test_every_argument_is_documented() -> None:
+    docs = train.field_docs(train.Args)
+    import dataclasses
+
+    assert {f.name for f in dataclasses.fields(train.Args)} == set(docs)
+    args, given = train.parse_args(["--algo", "sac", "--env-kwargs", '{"disturbance": 0}'])
+    assert args.algo == "sac" and args.env_kwargs == {"disturbance": 0} and given == {
+        "algo", "env_kwargs"}
+    assert train.parse_args([])[0] == train.Args()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "a2c"])
+def test_shipped_hyperparameter_files_parse(algo: str) -> None:
+    a = common.Algo(algo)
+    hp = common.load_hyperparams(common.default_hyperparams_file(a), ENV, a)
+    assert hp.n_envs >= 1 and hp.n_timesteps > 0 and hp.policy == "MlpPolicy"
+    assert isinstance(hp.raw.get("policy_kwargs"), str)  # as zoo writes it
+
+
+def test_sigint_writes_a_checkpoint_that_resumes(tmp_path: Path) -> None:
+    """SIGINT to ``python train.py`` mid-training: a clean stop (exit 130) with a checkpoint,
+    which --resume then carries to the recorded total."""
+    hp = _hp(tmp_path, "ppo", n_envs=8, n_steps=32, n_timesteps=30_000)
+    run_dir = tmp_path / "run"
+    cmd = [sys.executable, str(ROOT / "train.py"), "--hyperparams", str(hp), "--run-dir",
+           str(run_dir), "--checkpoint-freq", "512", "--no-tensorboard", *QUICK]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        latest = run_dir / "checkpoints" / "latest.json"
+        while not latest.exists():  # training has started and written its first checkpoint
+            assert proc.poll() is None, proc.communicate()[0]
+            assert time.monotonic() < deadline, "training did not start in 120 s"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, out
+    assert "Traceback" not in out
+    status = json.loads((run_dir / "status.json").read_text())
+    assert status["state"] == "interrupted" and status["signal"] == "SIGINT"
+    meta = json.loads(latest.read_text())
+    assert meta["interrupted"] and 0 < meta["num_timesteps"] < 30_000
+    assert meta["num_timesteps"] % (8 * 32) == 0  # the partial rollout in flight is not counted
+    assert not (run_dir / "model.zip").exists()
+    r = train.main(["--resume", str(run_dir), "--no-progress-bar"])
+    assert not r.interrupted and r.num_timesteps >= 30_000 and r.total_timesteps == 30_000
+    assert (run_dir / "model.zip").is_file()
