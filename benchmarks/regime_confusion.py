@@ -58,11 +58,62 @@ def add_noise(traj: Trajectory, sigma: float, rng: np.random.Generator) -> Traje
     return Trajectory(t=traj.t, position=pos, velocity=vel, quat=traj.quat, D=traj.D)
 
 
+def simulated_falls(n_per_class: int, seed: int) -> list[tuple[Trajectory, Regime]]:
+    """Falls of the default torus simulated by kkgym's kernel under open-loop torque programs, each
+    labelled with the regime its program is meant to make: zero torque from a random tilt (VERTICAL,
+    a steady glide), a sinusoid about one in-plane axis (ZIGZAG), a torque turning in the world's
+    horizontal plane (HELICAL), torques that drive the tilt through logistic-map sequences (CHAOTIC)
+    and a constant in-plane torque (TUMBLING). Parameters are drawn around the programs of
+    tests/regimes/test_simulated_regimes.py; 60 s at 40 Hz, classified after the 5 s transient."""
+    import math
+
+    from scipy.interpolate import CubicSpline
+
+    from kkgym.envs.regime_info import TRANSIENT_S, trajectory_of
+    from kkgym.physics import TorusParams, make_state, quat_from_tilt, rotation_matrix
+    from kkgym.physics.simulate import record
+
+    p = TorusParams()
+    umax = 0.01 * p.T_g
+    rng = np.random.default_rng(seed)
+    out: list[tuple[Trajectory, Regime]] = []
+
+    def fall(prog, tilt: float = 0.0) -> Trajectory:  # type: ignore[no-untyped-def]
+        y0 = make_state(quat=quat_from_tilt(tilt, 2 * math.pi * rng.random()), position=(0, 0, 100.0))
+        _, ys, _ = record(p, y0, 60.0, 0.025 / 3, 3, torque=prog, land=True)
+        return trajectory_of(ys, 0.025, p.D).window(TRANSIENT_S)
+
+    for _ in range(n_per_class):
+        out.append((fall(None, tilt=0.5 * rng.random()), Regime.VERTICAL))
+        a, f, ax = umax * rng.uniform(0.7, 1.0), rng.uniform(0.4, 0.6), int(rng.integers(2))
+        out.append((fall(lambda t, y, a=a, f=f, ax=ax: tuple(
+            a * math.sin(2 * math.pi * f * t) if j == ax else 0.0 for j in range(3))), Regime.ZIGZAG))
+        a, f = umax * rng.uniform(0.25, 0.35), rng.uniform(0.09, 0.11)
+        out.append((fall(lambda t, y, a=a, f=f: tuple(rotation_matrix(y[6:10]).T @ np.array(
+            [a * math.cos(2 * math.pi * f * t), a * math.sin(2 * math.pi * f * t), 0.0]))),
+            Regime.HELICAL))
+        amp, hold = rng.uniform(0.08, 0.12), rng.uniform(0.6, 0.8)
+        x = np.empty((2, 200))
+        x[:, 0] = rng.uniform(0.05, 0.95, 2)
+        for k in range(1, 200):
+            x[:, k] = 4.0 * x[:, k - 1] * (1.0 - x[:, k - 1])
+        sp = [CubicSpline(hold * np.arange(200), amp * (2.0 * x[j] - 1.0)) for j in range(2)]
+        out.append((fall(lambda t, y, sp=sp: (
+            *(float(np.clip(p.I1 * s(t, 2) + p.c1 * s(t, 1), -umax, umax)) for s in sp), 0.0)),
+            Regime.CHAOTIC))
+        a, ph = umax * rng.uniform(0.2, 1.0), 2 * math.pi * rng.random()
+        out.append((fall(lambda t, y, a=a, ph=ph: (a * math.cos(ph), a * math.sin(ph), 0.0)),
+                    Regime.TUMBLING))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n-per-class", type=int, default=100, help="trajectories per regime")
     parser.add_argument("--seed", type=int, default=2024, help="seed of the labelled set")
     parser.add_argument("--noise", type=float, default=0.0, help="stress test: position noise, in units of D")
+    parser.add_argument("--simulated", type=int, default=10,
+                        help="simulated falls per regime under open-loop torques (0: none)")
     args = parser.parse_args(argv)
     if args.noise < 0.0:
         parser.error(f"--noise must be >= 0, got {args.noise}")
@@ -71,6 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     pairs = make_labelled_set(args.n_per_class, args.seed)
     t_build = time.perf_counter() - t0
     _, held = split(pairs, args.seed + 1)
+    n_synthetic = len(held)
+    if args.simulated > 0:
+        # Nothing is fitted, so every simulated fall is held out.
+        held = held + simulated_falls(args.simulated, args.seed + 3)
     if args.noise > 0.0:
         rng = np.random.default_rng(args.seed + 2)
         held = [(add_noise(traj, args.noise, rng), label) for traj, label in held]
@@ -88,6 +143,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{min(n_samples)}-{max(n_samples)} samples each"
         + (f"; position noise {args.noise:g} D" if args.noise > 0.0 else "")
     )
+    if args.simulated > 0:
+        sim = results[n_synthetic:]
+        sim_acc = sum(a is b for a, b in sim) / len(sim)
+        print(f"plus {len(sim)} simulated falls of the default torus under open-loop torques "
+              f"({args.simulated} per regime): accuracy on them alone {sim_acc:.4f}")
+        for r in sorted({a for a, _ in sim}, key=lambda r: r.value):
+            got = [b.value for a, b in sim if a is r]
+            print(f"  {r.value:10s}: " + ", ".join(f"{v} {got.count(v)}" for v in sorted(set(got))))
     print(f"classify: {1e3 * t_classify / len(held):.1f} ms per trajectory on average")
     print()
     print(format_confusion(labels, matrix))
