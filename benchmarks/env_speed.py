@@ -42,7 +42,7 @@ def single_step_time(env_id: str, steps: int, **kw: Any) -> float:
 
     env = gym.make(env_id, **kw)
     env.reset(seed=0)
-    acts = np.random.default_rng(0).uniform(-1, 1, (steps,) + env.action_space.shape).astype(
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape)).astype(
         env.action_space.dtype
     )
     for a in acts[:200]:  # warm-up (compilation, caches)

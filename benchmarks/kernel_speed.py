@@ -31,7 +31,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
+from kkgym.physics import kernel as K
 from kkgym.physics import simulate
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import make_state, quat_from_tilt

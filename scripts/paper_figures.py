@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K  # noqa: N812 (K as in simulate.py)
+from kkgym.physics import kernel as K
 from kkgym.physics.params import InertiaModel, P, TorusParams
 from kkgym.physics.state import N_STATE, make_state
 

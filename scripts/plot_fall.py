@@ -17,10 +17,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import gymnasium as gym  # noqa: E402
+import gymnasium as gym
 
-import kkgym  # noqa: E402, F401
-from kkgym.plotting import plot_falls  # noqa: E402
+import kkgym  # noqa: F401
+from kkgym.plotting import plot_falls
 
 
 def run(env_id: str, controller: object, seed: int, options: dict | None) -> np.ndarray:

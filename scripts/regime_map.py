@@ -12,8 +12,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from kkgym.physics import TorusParams  # noqa: E402
-from kkgym.plotting import regime_map, rotating_torque, sinusoidal_torque  # noqa: E402
+from kkgym.physics import TorusParams
+from kkgym.plotting import regime_map, rotating_torque, sinusoidal_torque
 
 
 def main(argv: list[str] | None = None) -> None:
