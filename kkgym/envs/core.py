@@ -38,8 +38,7 @@ C_W_EFFORT = 13
 C_BONUS = 14
 C_SUCCESS_TILT = 15  # rad
 C_W_LATERAL = 16
-C_W_DRIFT = 17
-N_CFG = 18
+N_CFG = 17
 
 # ----- per-env work vector (float64) -------------------------------------------------------------
 W_OU = 0  # disturbance torque now, 3 columns, N m

@@ -20,6 +20,7 @@ from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task, real_
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
+from kkgym.physics.state import N_STATE
 
 TASK_IDS = {
     Task.LAND_FLAT: C.TASK_LAND_FLAT,
@@ -163,19 +164,18 @@ class Engine:
             height = _option("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
         q = tilt_quat(tilt, azimuth, spin_angle)
-        # Validate before writing anything, so a refused reset leaves the row as it was.
-        clearance = height - params.R * math.sin(tilt) - params.r
+        state = (*velocity, *omega, *q, 0.0, 0.0, height)
+        # Validate before writing anything, so a refused reset leaves the row as it was; with the
+        # kernel's own contact test, so a start it accepts is one the first step does not "land".
+        clearance = K.clearance(np.array(state), packed)
         if not clearance > 0.0:
             raise ValueError(
                 f"the torus must start above the bottom: height {height!r} m with tilt "
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
         b = self.buf
-        b[i, K.B_Y:K.B_Y + 6] = (*velocity, *omega)
-        b[i, K.B_Y + 6:K.B_Y + 10] = q
-        b[i, K.B_Y + 10:K.B_Y + 13] = (0.0, 0.0, height)
+        b[i, K.B_Y:K.B_Y + N_STATE] = state
         b[i, K.B_P:] = packed
-        clearance = K.row_clearance(b, i)
         bound = cfgn.torque_bound_for(params)
         self.cfg[i, C.C_MAX_TORQUE] = bound
         self.cfg[i, C.C_OU_SIGMA] = cfgn.disturbance * bound
