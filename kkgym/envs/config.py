@@ -209,7 +209,10 @@ class EnvConfig:
 
     def sample_params(self, rng: np.random.Generator) -> TorusParams:
         """A torus drawn uniformly from the randomization ranges (always three draws, in order)."""
-        u = rng.random(3)
+        return self.params_from_uniforms(rng.random(3))
+
+    def params_from_uniforms(self, u: Any) -> TorusParams:
+        """The torus at uniforms u (3,) in [0, 1) of the randomization ranges (gamma, eps, D)."""
         p = self.nominal
         if not self.randomized:
             return p

@@ -81,7 +81,11 @@ TASK_CHAOTIC = 3
 OBS_DIM = 13
 NOISE_CLIP = 4.0
 
-_jit = nb.njit(cache=True, nogil=True)
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+# Per-row helpers are inlined by numba: a call passing arrays costs a reference-count update per
+# array (atomic, and contended between threads), ~100 ns a row here.
+_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -211,17 +215,24 @@ def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDA
     _observe_row(b, i, cfg, rng, obs)
 
 
-@_jit
-def _step_row(i: int, b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArray[np.float64],
-              rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
-              terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+@_jit_inline
+def _torque_row(i: int, b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArray[np.float64],
+                work: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """Row i's body torque for this step (clipped action x bound + disturbance) into the buffer."""
     tmax = cfg[i, C_MAX_TORQUE]
     effort = 0.0
     for j in range(3):
         aj = _clip(float(a[i, j]), 1.0)
         effort += aj * aj
         b[i, K.B_U + j] = aj * tmax + work[i, W_OU + j]
-    K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
+    diag[i, D_EFFORT] = effort
+
+
+@_jit_inline
+def _finish_row(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64],
+                rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+                terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """After the physics: row i's disturbance update, observation, diagnostics and reward terms."""
     if b[i, K.B_STATUS] == K.NUMERICAL_ERROR and not _row_finite(b, i):
         # Only reachable by writing a non-finite state into the buffer: keep the last observation
         # and report no reward rather than compute from NaN.
@@ -244,11 +255,11 @@ def _step_row(i: int, b: NDArray[np.float64], a: NDArray[np.float32], cfg: NDArr
     speed = math.sqrt(b[i, 0] * b[i, 0] + b[i, 1] * b[i, 1] + b[i, 2] * b[i, 2])
     vx, vy = _world_hvel(b, i)
     hspeed = math.sqrt(vx * vx + vy * vy)
+    effort = diag[i, D_EFFORT]
     diag[i, D_TILT] = tilt
     diag[i, D_CLEARANCE] = K.row_clearance(b, i)
     diag[i, D_SPEED] = speed
     diag[i, D_HSPEED] = hspeed
-    diag[i, D_EFFORT] = effort
 
     dt = cfg[i, C_DT]
     wsc = cfg[i, C_W_SCALE]
@@ -346,38 +357,188 @@ def actions_finite(actions: NDArray[np.float32]) -> bool:
 
 
 @_jit
+def _step_chunk(rows: NDArray[np.int64], start: int, cnt: int, b: NDArray[np.float64],
+                actions: NDArray[np.float32], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+                work: NDArray[np.float64], obs: NDArray[np.float32], terms: NDArray[np.float64],
+                diag: NDArray[np.float64], ws: NDArray[np.float64]) -> None:
+    """One control step of rows[start:start + cnt] (at most one kernel block of them)."""
+    for k in range(start, start + cnt):
+        _torque_row(rows[k], b, actions, cfg, work, diag)
+    i0 = rows[start]
+    K.advance_chunk(b, rows, start, cnt, cfg[i0, C_H], int(cfg[i0, C_NSUB]), True, ws)
+    for k in range(start, start + cnt):
+        _finish_row(rows[k], b, cfg, rng, work, obs, terms, diag)
+
+
+@_jit
 def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
                rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
                terms: NDArray[np.float64], diag: NDArray[np.float64]) -> bool:
     """One control step of every FLYING row: b (N, B_WIDTH), actions (N, 3), cfg (N, N_CFG),
     rng (N, 2) uint64 (key, counter), work (N, N_WORK), obs (N, 13) float32, terms (N, N_TERMS),
-    diag (N, N_DIAG). Rows not FLYING are left alone. Returns False, changing nothing, when an action
-    is not finite (the caller raises)."""
+    diag (N, N_DIAG). Rows not FLYING are left alone. The substep and substep count are the batch's
+    (an Engine's rows share them). Returns False, changing nothing, when an action is not finite
+    (the caller raises)."""
     if not actions_finite(actions):
         return False
-    for i in range(b.shape[0]):
-        if b[i, K.B_STATUS] == K.FLYING:
-            _step_row(i, b, actions, cfg, rng, work, obs, terms, diag)
+    rows = K.flying_rows(b)
+    m = rows.shape[0]
+    ws = np.empty(K.WORKSPACE)
+    for c in range(0, m, K.LANES):
+        _step_chunk(rows, c, min(K.LANES, m - c), b, actions, cfg, rng, work, obs, terms, diag, ws)
     return True
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@_jit_parallel
 def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
                         cfg: NDArray[np.float64], rng: NDArray[np.uint64],
                         work: NDArray[np.float64], obs: NDArray[np.float32],
                         terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
-    """:func:`step_batch` with rows shared among threads: the same per-row code and numbers."""
-    for i in nb.prange(b.shape[0]):
-        if b[i, K.B_STATUS] == K.FLYING:
-            _step_row(i, b, actions, cfg, rng, work, obs, terms, diag)
+    """:func:`step_batch` with the kernel's blocks of rows shared among threads: the same per-row
+    code and numbers. The caller has checked that the actions are finite."""
+    rows = K.flying_rows(b)
+    m = rows.shape[0]
+    nblk = (m + K.LANES - 1) // K.LANES
+    for c in nb.prange(nblk):
+        ws = np.empty(K.WORKSPACE)
+        s = c * K.LANES
+        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag, ws)
+
+
+# ----- the vector env's per-step outcome -----------------------------------------------------------
+#: Rows of the per-step info block written by :func:`outcomes` (the vector env's per-step infos).
+I_TILT_DEG = 0
+I_HEIGHT = 1
+I_CLEARANCE = 2
+I_TIME = 3
+I_TERMS = 4  # the five reward terms, in TERM_NAMES order
+N_INFO = I_TERMS + 5
 
 
 @_jit
-def reset_rows(rows: NDArray[np.int64], b: NDArray[np.float64], cfg: NDArray[np.float64],
-               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
-    """:func:`reset_row` for the listed rows."""
+def outcomes(b: NDArray[np.float64], terms: NDArray[np.float64], diag: NDArray[np.float64],
+             steps: NDArray[np.int64], restart: NDArray[np.bool_], max_time: float,
+             max_steps: int, terminated: NDArray[np.bool_], truncated: NDArray[np.bool_],
+             numerical: NDArray[np.bool_], rewards: NDArray[np.float64],
+             info: NDArray[np.float64]) -> int:
+    """After a batch step: per row, terminated (landed), truncated (a numerical error, the time
+    limit, or max_steps when >= 0: Gymnasium's TimeLimit truncates at the step limit even when the
+    episode also terminated), the reward, and the per-step info block (N_INFO, N). Rows in
+    ``restart`` were not stepped (NEXT_STEP autoreset): all False, reward 0. Returns how many rows
+    ended."""
+    n = b.shape[0]
+    ended = 0
+    for i in range(n):
+        if restart[i]:
+            terminated[i] = False
+            truncated[i] = False
+            numerical[i] = False
+            rewards[i] = 0.0
+        else:
+            st = b[i, K.B_STATUS]
+            term = st == K.LANDED
+            num = st == K.NUMERICAL_ERROR
+            trunc = (num or b[i, K.B_T] >= max_time - 1e-9) and not term
+            if max_steps >= 0 and steps[i] >= max_steps:
+                trunc = True
+            terminated[i] = term
+            truncated[i] = trunc
+            numerical[i] = num
+            rewards[i] = terms[i, R_TOTAL]
+            if term or trunc:
+                ended += 1
+        info[I_TILT_DEG, i] = math.degrees(diag[i, D_TILT])
+        info[I_HEIGHT, i] = b[i, K.B_Y + 12]
+        info[I_CLEARANCE, i] = diag[i, D_CLEARANCE]
+        info[I_TIME, i] = b[i, K.B_T]
+        for j in range(5):
+            info[I_TERMS + j, i] = terms[i, j]
+    return ended
+
+
+# ----- episode starts ----------------------------------------------------------------------------
+# Columns of the per-row override array of start_rows: NaN means "draw it", a number replaces the draw.
+O_TILT = 0  # rad
+O_AZIMUTH = 1  # rad
+O_SPIN_ANGLE = 2  # rad
+O_OMEGA = 3  # body frame, 3, rad/s
+O_VELOCITY = 6  # body frame, 3, m/s
+O_HEIGHT = 9  # m
+N_OVERRIDE = 10
+# Columns of the start limits (from the EnvConfig).
+L_MAX_TILT = 0  # rad
+L_MAX_OMEGA = 1  # rad/s, in-plane
+L_MAX_SPIN = 2  # rad/s, about the symmetry axis
+L_HEIGHT = 3  # release height, m
+L_DISTURBANCE = 4  # OU std as a fraction of the torque bound
+N_LIMITS = 5
+
+
+@_jit
+def _tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, float, float, float]:
+    """q = q_z(azimuth) (x) q_y(tilt) (x) q_z(spin_angle) (kkgym.physics.state.quat_from_tilt)."""
+    ca, sa = math.cos(0.5 * azimuth), math.sin(0.5 * azimuth)
+    ct, st = math.cos(0.5 * tilt), math.sin(0.5 * tilt)
+    cs, ss = math.cos(0.5 * spin_angle), math.sin(0.5 * spin_angle)
+    w, x, y, z = ca * ct, -sa * st, ca * st, sa * ct
+    return (w * cs - z * ss, x * cs + y * ss, y * cs - x * ss, w * ss + z * cs)
+
+
+@_jit
+def _pick(override: float, drawn: float) -> float:
+    return drawn if math.isnan(override) else override
+
+
+@_jit
+def start_rows(rows: NDArray[np.int64], u: NDArray[np.float64], keys: NDArray[np.uint64],
+               over: NDArray[np.float64], packed: NDArray[np.float64], bound: NDArray[np.float64],
+               lim: NDArray[np.float64], b: NDArray[np.float64], cfg: NDArray[np.float64],
+               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+               terms: NDArray[np.float64], diag: NDArray[np.float64],
+               steps: NDArray[np.int64]) -> int:
+    """Start an episode in each listed row k -> rows[k]: the initial state from the six uniforms
+    u[k] (or the overrides over[k], NaN = draw), torus packed[k], torque bound bound[k], generator
+    key keys[k]. Returns -1, or the first k whose torus would start touching the bottom (that row
+    and the ones after it are left unchanged)."""
     for k in range(rows.shape[0]):
-        reset_row(b, rows[k], cfg, rng, work, obs)
+        i = rows[k]
+        tilt = _pick(over[k, O_TILT], lim[L_MAX_TILT] * u[k, 0])
+        azimuth = _pick(over[k, O_AZIMUTH], 2.0 * math.pi * u[k, 1])
+        spin_angle = _pick(over[k, O_SPIN_ANGLE], 2.0 * math.pi * u[k, 2])
+        r = lim[L_MAX_OMEGA] * math.sqrt(u[k, 3])
+        phi = 2.0 * math.pi * u[k, 4]
+        w1 = _pick(over[k, O_OMEGA], r * math.cos(phi))
+        w2 = _pick(over[k, O_OMEGA + 1], r * math.sin(phi))
+        w3 = _pick(over[k, O_OMEGA + 2], lim[L_MAX_SPIN] * (2.0 * u[k, 5] - 1.0))
+        v1 = _pick(over[k, O_VELOCITY], 0.0)
+        v2 = _pick(over[k, O_VELOCITY + 1], 0.0)
+        v3 = _pick(over[k, O_VELOCITY + 2], 0.0)
+        height = _pick(over[k, O_HEIGHT], lim[L_HEIGHT])
+        q = _tilt_quat(tilt, azimuth, spin_angle)
+        y = (v1, v2, v3, w1, w2, w3, q[0], q[1], q[2], q[3], 0.0, 0.0, height)
+        # The kernel's own contact test, so a start accepted here is one the first step does not
+        # "land" at once.
+        c = K._clearance(y, packed[k])
+        if not c > 0.0:
+            return k
+        for j in range(13):
+            b[i, K.B_Y + j] = y[j]
+        for j in range(packed.shape[1]):
+            b[i, K.B_P + j] = packed[k, j]
+        cfg[i, C_MAX_TORQUE] = bound[k]
+        cfg[i, C_OU_SIGMA] = lim[L_DISTURBANCE] * bound[k]
+        rng[i, 0] = keys[k]
+        rng[i, 1] = np.uint64(0)
+        steps[i] = 0
+        for j in range(N_TERMS):
+            terms[i, j] = 0.0
+        reset_row(b, i, cfg, rng, work, obs)
+        diag[i, D_TILT] = tilt
+        diag[i, D_CLEARANCE] = c
+        diag[i, D_SPEED] = math.sqrt(v1 * v1 + v2 * v2 + v3 * v3)
+        diag[i, D_HSPEED] = 0.0
+        diag[i, D_EFFORT] = 0.0
+    return -1
 
 
 _FAST: dict[str, object] = {}

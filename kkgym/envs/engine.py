@@ -20,7 +20,6 @@ from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task, real_
 from kkgym.envs.rewards import RewardWeights
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
-from kkgym.physics.state import N_STATE
 
 TASK_IDS = {
     Task.LAND_FLAT: C.TASK_LAND_FLAT,
@@ -83,14 +82,7 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-def tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, float, float, float]:
-    """:func:`kkgym.physics.state.quat_from_tilt` in plain floats (resets are a hot path in the
-    vector env): q = q_z(azimuth) (x) q_y(tilt) (x) q_z(spin_angle)."""
-    ca, sa = math.cos(0.5 * azimuth), math.sin(0.5 * azimuth)
-    ct, st = math.cos(0.5 * tilt), math.sin(0.5 * tilt)
-    cs, ss = math.cos(0.5 * spin_angle), math.sin(0.5 * spin_angle)
-    w, x, y, z = ca * ct, -sa * st, ca * st, sa * ct
-    return (w * cs - z * ss, x * cs + y * ss, y * cs - x * ss, w * ss + z * cs)
+_DRAWS = 10
 
 
 class Engine:
@@ -112,6 +104,14 @@ class Engine:
         self.steps = np.zeros(self.n, dtype=np.int64)
         self.params: list[TorusParams] = [config.nominal] * self.n
         self._nominal_packed = config.nominal.pack()
+        self._nominal_bound = config.torque_bound_for(config.nominal)
+        self._lim = self._limits()
+        self._randomized = config.randomized
+        # Scratch and constant inputs of the autoreset's compiled start (one row per env).
+        self._draws = np.empty((self.n, _DRAWS))
+        self._no_override = np.full((self.n, C.N_OVERRIDE), np.nan)
+        self._nominal_rows = np.tile(self._nominal_packed, (self.n, 1))
+        self._nominal_bounds = np.full(self.n, self._nominal_bound)
         self.parallel = self.n >= 64
         self._fast: Any = None
 
@@ -121,9 +121,28 @@ class Engine:
         return s
 
     # ----- reset --------------------------------------------------------------------------------
+    def _limits(self) -> NDArray[np.float64]:
+        c = self.config
+        lim = np.zeros(C.N_LIMITS)
+        lim[C.L_MAX_TILT] = math.radians(c.max_tilt_deg)
+        lim[C.L_MAX_OMEGA] = c.max_omega
+        lim[C.L_MAX_SPIN] = c.max_spin
+        lim[C.L_HEIGHT] = c.release_height
+        lim[C.L_DISTURBANCE] = c.disturbance
+        return lim
+
+    def _draw(self, gen: np.random.Generator) -> tuple[TorusParams, NDArray[np.float64], int]:
+        """One episode's draws, ten uniforms in one call whatever the options (so an option changes
+        only itself): three for the torus, six for the initial state, one for the 53-bit key of the
+        in-step generator."""
+        v = gen.random(_DRAWS)
+        return self.config.params_from_uniforms(v[:3]), v[3:9], int(v[9] * 9007199254740992.0)
+
     def reset_row(self, i: int, gen: np.random.Generator,
                   options: Mapping[str, Any] | None = None) -> None:
-        """Draw row i's torus and initial state from ``gen`` (overridden by ``options``), start it."""
+        """Draw row i's torus and initial state from ``gen`` (overridden by ``options``), start it.
+        A refused start (bad option, or a torus that would start touching the bottom) raises
+        ValueError and leaves the row as it was."""
         cfgn = self.config
         if options is not None and not isinstance(options, Mapping):
             raise ValueError(f"options must be a mapping (dict) or None, got {options!r}")
@@ -133,59 +152,63 @@ class Engine:
             raise ValueError(
                 f"unknown reset option(s) {sorted(unknown)}; valid options: {sorted(RESET_OPTIONS)}"
             )
-        # The draws happen in a fixed order whatever the options, so an option changes only itself.
-        params = cfgn.sample_params(gen)
-        u = gen.random(6).tolist()
-        key = int(gen.integers(0, 2**63 - 1, dtype=np.int64))
+        params, u, key = self._draw(gen)
         if "params" in opts:
             params = opts["params"]
             if not isinstance(params, TorusParams):
                 raise ValueError(f"options['params'] must be a TorusParams, got {params!r}")
             cfgn.check_episode_params(params)
-        tilt = math.radians(cfgn.max_tilt_deg) * u[0]
-        azimuth = 2.0 * math.pi * u[1]
-        spin_angle = 2.0 * math.pi * u[2]
-        r = cfgn.max_omega * math.sqrt(u[3])
-        phi = 2.0 * math.pi * u[4]
-        omega: Any = (r * math.cos(phi), r * math.sin(phi), cfgn.max_spin * (2.0 * u[5] - 1.0))
-        velocity: Any = (0.0, 0.0, 0.0)
-        height = cfgn.release_height
+        over = np.full((1, C.N_OVERRIDE), np.nan)
         if "tilt_deg" in opts:
-            tilt = math.radians(_option("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
+            over[0, C.O_TILT] = math.radians(_option("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
         if "azimuth_deg" in opts:
-            azimuth = math.radians(_option("azimuth_deg", opts["azimuth_deg"]))
+            over[0, C.O_AZIMUTH] = math.radians(_option("azimuth_deg", opts["azimuth_deg"]))
         if "spin_angle_deg" in opts:
-            spin_angle = math.radians(_option("spin_angle_deg", opts["spin_angle_deg"]))
+            over[0, C.O_SPIN_ANGLE] = math.radians(_option("spin_angle_deg", opts["spin_angle_deg"]))
         if "omega" in opts:
-            omega = _vec3("omega", opts["omega"], cfgn.omega0_bound, "max_omega/max_spin")
+            over[0, C.O_OMEGA:C.O_OMEGA + 3] = _vec3("omega", opts["omega"], cfgn.omega0_bound,
+                                                     "max_omega/max_spin")
         if "velocity" in opts:
-            velocity = _vec3("velocity", opts["velocity"], V0_BOUND, "the observation bounds")
+            over[0, C.O_VELOCITY:C.O_VELOCITY + 3] = _vec3(
+                "velocity", opts["velocity"], V0_BOUND, "the observation bounds")
         if "height" in opts:
-            height = _option("height", opts["height"], 0.0, cfgn.release_height)
+            over[0, C.O_HEIGHT] = _option("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
-        q = tilt_quat(tilt, azimuth, spin_angle)
-        state = (*velocity, *omega, *q, 0.0, 0.0, height)
-        # Validate before writing anything, so a refused reset leaves the row as it was; with the
-        # kernel's own contact test, so a start it accepts is one the first step does not "land".
-        clearance = K.clearance(np.array(state), packed)
-        if not clearance > 0.0:
+        bad = C.start_rows(np.array([i], dtype=np.int64), u.reshape(1, 6), np.array([key], dtype=np.uint64),
+                           over, packed[None, :], np.array([cfgn.torque_bound_for(params)]),
+                           self._lim, self.buf, self.cfg, self.rng, self.work, self.obs, self.terms,
+                           self.diag, self.steps)
+        if bad >= 0:
+            tilt = math.radians(cfgn.max_tilt_deg) * u[0] if math.isnan(over[0, C.O_TILT]) \
+                else over[0, C.O_TILT]
+            height = cfgn.release_height if math.isnan(over[0, C.O_HEIGHT]) else over[0, C.O_HEIGHT]
             raise ValueError(
                 f"the torus must start above the bottom: height {height!r} m with tilt "
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
-        b = self.buf
-        b[i, K.B_Y:K.B_Y + N_STATE] = state
-        b[i, K.B_P:] = packed
-        bound = cfgn.torque_bound_for(params)
-        self.cfg[i, C.C_MAX_TORQUE] = bound
-        self.cfg[i, C.C_OU_SIGMA] = cfgn.disturbance * bound
         self.params[i] = params
-        self.rng[i, 0] = key
-        self.rng[i, 1] = 0
-        self.steps[i] = 0
-        self.terms[i] = 0.0
-        C.reset_row(self.buf, i, self.cfg, self.rng, self.work, self.obs)
-        self.diag[i] = (tilt, clearance, math.sqrt(sum(x * x for x in velocity)), 0.0, 0.0)
+
+    def reset_rows(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> None:
+        """Start new episodes, without options, in the listed rows (each from its own generator
+        gens[i]): the autoreset of the vector env. The same draws and numbers as :meth:`reset_row`
+        row by row, in one compiled call when the torus is not randomized."""
+        cfgn = self.config
+        if self._randomized:
+            for i in rows:
+                self.reset_row(int(i), gens[int(i)], None)
+            return
+        m = len(rows)
+        v = self._draws[:m]
+        for k, i in enumerate(rows.tolist()):
+            v[k] = gens[i].random(_DRAWS)  # as _draw
+        bad = C.start_rows(rows, v[:, 3:9], (v[:, 9] * 9007199254740992.0).astype(np.uint64),
+                           self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m],
+                           self._lim, self.buf, self.cfg, self.rng, self.work, self.obs, self.terms,
+                           self.diag, self.steps)
+        if bad >= 0:  # EnvConfig validates the release height against the nominal torus
+            raise RuntimeError(f"row {rows[bad]} would start touching the bottom")
+        for i in rows.tolist():
+            self.params[i] = cfgn.nominal
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: NDArray[np.float32]) -> None:
@@ -206,7 +229,7 @@ class Engine:
             if not f(self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms,
                      self.diag):
                 raise_nonfinite(actions)
-        self.steps += 1
+        self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read
 
     @property
     def status(self) -> NDArray[np.float64]:

@@ -93,6 +93,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
         self._done = np.zeros(self.num_envs, dtype=bool)
+        self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
         self._started = False
         self._record = self.config.task is not Task.LAND_FLAT
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
@@ -132,12 +133,19 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             self._reset_row(int(i), opts)
         self._done[rows] = False
         self._started = True
-        return self._engine.obs.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
+        return self._engine.obs.copy(), self._infos(None)
 
     def _reset_row(self, i: int, opts: Mapping[str, Any] | None) -> None:
         self._engine.reset_row(i, self._gens[i], opts)
         if self._record:
             self._paths[i] = [self._engine.buf[i, :N_STATE].copy()]
+
+    def _autoreset(self, rows: NDArray[np.int64]) -> None:
+        """New episodes in the given rows, drawn from each row's generator (as reset() would)."""
+        self._engine.reset_rows(rows, self._gens)
+        if self._record:
+            for i in rows.tolist():
+                self._paths[i] = [self._engine.buf[i, :N_STATE].copy()]
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: Any) -> tuple[
@@ -146,82 +154,90 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         if not self._started:
             raise RuntimeError("call reset() before step()")
         e = self._engine
-        a = actions if isinstance(actions, np.ndarray) else np.asarray(actions)
-        if a.dtype.kind not in "biuf":
-            raise ValueError(f"actions must be a real numeric array, got dtype {a.dtype}")
-        if a.shape != (self.num_envs, 3):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 3), got {np.shape(actions)}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"actions must be finite (NaN and inf are rejected), got {actions!r}")
-        a32 = np.ascontiguousarray(np.clip(a, -1.0, 1.0), dtype=np.float32)
+        shape = (self.num_envs, 3)
+        if not (type(actions) is np.ndarray and actions.dtype == np.float32
+                and actions.shape == shape and actions.flags.c_contiguous):
+            # The compiled step checks for NaN/inf (raising, with nothing changed) and clips to
+            # [-1, 1]; other dtypes are checked here first, since float32 would turn huge finite
+            # values into inf.
+            a = np.asarray(actions)
+            if a.dtype.kind not in "biuf":
+                raise ValueError(f"actions must be a real numeric array, got dtype {a.dtype}")
+            if a.shape != shape:
+                raise ValueError(f"actions must have shape {shape}, got {np.shape(actions)}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"actions must be finite (NaN and inf are rejected), got {actions!r}")
+            actions = np.ascontiguousarray(np.clip(a, -1.0, 1.0), dtype=np.float32)
+        a32 = actions
 
-        restart = self._done.copy() if self.autoreset_mode is AutoresetMode.NEXT_STEP else None
-        if restart is not None and restart.any():
+        n = self.num_envs
+        next_step = self.autoreset_mode is AutoresetMode.NEXT_STEP
+        restart = self._done if next_step else self._no_rows
+        some_restart = next_step and bool(restart.any())
+        if some_restart:
             # NEXT_STEP: rows that ended last step are reset now instead of stepped; freeze them
             # during the batch step by marking them not FLYING.
             e.buf[restart, K.B_STATUS] = K.LANDED
         e.step(a32)
-        if restart is not None and restart.any():
-            for i in np.flatnonzero(restart):
-                self._reset_row(int(i), None)
-
-        status = e.buf[:, K.B_STATUS]
-        stepped = ~restart if restart is not None else np.ones(self.num_envs, dtype=bool)
-        terminated = (status == K.LANDED) & stepped
-        numerical = (status == K.NUMERICAL_ERROR) & stepped
-        timeout = e.buf[:, K.B_T] >= self.config.max_episode_time - 1e-9
-        truncated = (numerical | timeout) & stepped & ~terminated
-        if self.max_episode_steps is not None:
-            # As Gymnasium's TimeLimit does for a single env: truncated at the step limit even when
-            # the episode also terminated on that step.
-            truncated |= (e.steps >= self.max_episode_steps) & stepped
-        rewards = np.where(stepped, e.terms[:, C.R_TOTAL], 0.0)
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        numerical = np.empty(n, dtype=bool)
+        rewards = np.empty(n)
+        info_block = np.empty((C.N_INFO, n))
+        ended = C.outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
+                           -1 if self.max_episode_steps is None else self.max_episode_steps,
+                           terminated, truncated, numerical, rewards, info_block)
+        if some_restart:
+            self._autoreset(np.flatnonzero(restart))
         if self._record:
-            for i in np.flatnonzero(stepped):
+            for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
-        done = terminated | truncated
-        infos = self._infos(done, numerical)
+        done = terminated | truncated if ended else self._no_rows
+        infos = self._infos(done if ended else None, numerical, info_block)
         if "regime" in infos:
             task = self.config.task
             bonus = np.array([e.weights.regime_reward(task, r) if d else 0.0  # type: ignore[arg-type]
                               for r, d in zip(infos["regime"], done, strict=True)])
             infos["reward_regime"] = bonus
-            rewards = rewards + bonus
+            rewards += bonus
         obs = e.obs.copy()
-        if self.autoreset_mode is AutoresetMode.SAME_STEP and done.any():
+        if not next_step and ended:
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
             infos["_final_obs"] = done.copy()
-            for i in np.flatnonzero(done):
-                self._reset_row(int(i), None)
+            self._autoreset(np.flatnonzero(done))
             obs = e.obs.copy()
-            self._done[:] = False
+            self._done = self._no_rows.copy()
         else:
-            self._done = done
+            self._done = done.copy() if ended else self._no_rows.copy()
         return obs, rewards, terminated, truncated, infos
 
-    def _infos(self, done: NDArray[np.bool_], numerical: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+    def _infos(self, done: NDArray[np.bool_] | None, numerical: NDArray[np.bool_] | None = None,
+               block: NDArray[np.float64] | None = None) -> dict[str, Any]:
+        """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``),
+        the end-of-episode keys with their masks."""
         e = self._engine
         d = e.diag
-        t = e.terms
         n = self.num_envs
-        ones = np.ones(n, dtype=bool)
+        if block is None:  # after reset()
+            block = np.empty((C.N_INFO, n))
+            C.outcomes(e.buf, e.terms, d, e.steps, np.ones(n, dtype=bool), 0.0, -1,
+                       np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty(n, dtype=bool),
+                       np.empty(n), block)
         infos: dict[str, Any] = {
-            "tilt_deg": np.degrees(d[:, C.D_TILT]),
-            "height": e.buf[:, K.B_Y + 12].copy(),
-            "clearance": d[:, C.D_CLEARANCE].copy(),
-            "time": e.buf[:, K.B_T].copy(),
-            "reward_tilt": t[:, C.R_TILT].copy(),
-            "reward_rate": t[:, C.R_RATE].copy(),
-            "reward_effort": t[:, C.R_EFFORT].copy(),
-            "reward_task": t[:, C.R_TASK].copy(),
-            "reward_terminal": t[:, C.R_TERMINAL].copy(),
-            "reward_regime": np.zeros(n),
+            "tilt_deg": block[C.I_TILT_DEG],
+            "height": block[C.I_HEIGHT],
+            "clearance": block[C.I_CLEARANCE],
+            "time": block[C.I_TIME],
         }
+        for j, name in enumerate(C.TERM_NAMES):
+            infos["reward_" + name] = block[C.I_TERMS + j]
+        infos["reward_regime"] = np.zeros(n)
+        ones = np.ones(n, dtype=bool)
         for k in _PER_STEP_INFO:
             infos["_" + k] = ones
-        if done.any():
+        if done is not None and done.any():
             landed = (e.buf[:, K.B_STATUS] == K.LANDED) & done
-            tilt = np.degrees(d[:, C.D_TILT])
+            tilt = block[C.I_TILT_DEG]
             is_flat = self.config.task is Task.LAND_FLAT
             infos["landed"] = landed
             infos["_landed"] = done.copy()

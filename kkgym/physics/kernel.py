@@ -32,8 +32,12 @@ FLYING = 0
 LANDED = 1
 NUMERICAL_ERROR = 2
 
-#: Target rotation (rad) / decay (nepers) per RK4 step. Steps are subdivided to stay below it.
+#: Largest rotation per RK4 step, rad (RK4's phase error per step is about STEP_ANGLE^5 / 120).
 STEP_ANGLE = 0.25
+#: Largest decay per RK4 step, nepers: viscous damping and drag. A decay is easier on RK4 than a
+#: rotation (real, not imaginary, eigenvalues); on default falls, where drag dominates the bound,
+#: 0.5 changes the state by less than 3e-8 over 0.5 s against 0.25 (docs/physics.md).
+STEP_DECAY = 0.5
 #: Largest subdivision of one substep; beyond it the state is declared a numerical error.
 MAX_SUBDIVISION = 4096
 #: Bisection iterations to locate contact inside a step (2^-60 of a step: below float64 resolution).
@@ -49,9 +53,13 @@ _C1, _C3, _BU, _DC, _TAU = int(P.C1), int(P.C3), int(P.BU), int(P.DELTA_COEF), i
 _KC, _DAX, _DIP, _R, _r = int(P.K_CIRC), int(P.DRAG_AX), int(P.DRAG_IP), int(P.R), int(P.r)
 _INVM, _INV_I1, _INV_I3 = int(P.INV_M_FIXED), int(P.INV_I1), int(P.INV_I3)
 
-# No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it.
-_jit = nb.njit(cache=True, nogil=True)
-_jit_inline = nb.njit(cache=True, nogil=True, inline="always")
+# No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it (the
+# vectorised block path below computes bit for bit what the scalar path does). error_model="numpy":
+# a division by zero gives inf/NaN, which the finite checks catch, instead of a branch to raise
+# ZeroDivisionError in every division (that branch also stops LLVM from vectorising a loop).
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_jit_inline = nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
+_jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 
 # The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
 # compiler needs no aliasing analysis (array-based stages were 2x slower here).
@@ -196,25 +204,35 @@ def clearance(y: NDArray[np.float64], p: NDArray[np.float64]) -> float:
 
 @_jit_inline
 def _rate_coefficients(p: ParamVec) -> tuple[float, float, float, float]:
-    """Constants of :func:`_subdivision`'s rate bound, hoisted out of the substep loop."""
+    """Constants of :func:`_subdivision`'s rate bound, hoisted out of the substep loop: the rotation
+    factor, then the decay rates, scaled by STEP_ANGLE / STEP_DECAY so that one bound serves both."""
     mmin = p[_GAMMA] + 0.5
-    return (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1], p[_C1] * p[_INV_I1] + p[_C3] * p[_INV_I3],
-            2.0 * p[_DAX] / mmin, 4.0 * p[_DIP] / mmin)
+    d = STEP_ANGLE / STEP_DECAY
+    return (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1], (p[_C1] * p[_INV_I1] + p[_C3] * p[_INV_I3]) * d,
+            2.0 * p[_DAX] / mmin * d, 4.0 * p[_DIP] / mmin * d)
+
+
+@_jit_inline
+def _step_x(y: Vec, rc: tuple[float, float, float, float], h: float) -> float:
+    """The rate bound of :func:`_subdivision` times h / STEP_ANGLE: one RK4 step of h is enough
+    exactly when this is <= 1 (NaN when the state is not finite)."""
+    w = abs(y[3]) + abs(y[4]) + abs(y[5])
+    rate = w * rc[0] + rc[1] + rc[2] * abs(y[2]) + rc[3] * (abs(y[0]) + abs(y[1]))
+    return rate * h * (1.0 / STEP_ANGLE)
 
 
 @_jit_inline
 def _subdivision(y: Vec, rc: tuple[float, float, float, float], h: float) -> int:
-    """How many RK4 steps one substep h needs so that no rate times the step exceeds STEP_ANGLE.
+    """How many RK4 steps one substep h needs so that the rotation per step stays below STEP_ANGLE
+    and the decay below STEP_DECAY (their fractions of the limit added).
 
-    The rate bound adds the rotation |Omega| (times 1 + |kappa| for the precession it drives), the
-    viscous decay rates c1/I1 + c3/I3 and the linearised drag rate; 1-norms stand in for 2-norms
-    (a bound within sqrt(3), and no square roots on the hot path). For the default torus this is 1
-    up to about 25 rad/s of spin, so the default path is plain fixed-step RK4. MAX_SUBDIVISION + 1
-    means too many (or NaN).
+    The rotation rate is |Omega| times 1 + |kappa| for the precession it drives; the decay rates
+    are c1/I1 + c3/I3 and the linearised drag; 1-norms stand in for 2-norms (a bound within
+    sqrt(3), and no square roots on the hot path). On default falls (8.3 ms substeps, spins of a
+    few rad/s, drag at the fall speed) this is 1, so the default path is plain fixed-step RK4.
+    MAX_SUBDIVISION + 1 means too many (or NaN).
     """
-    w = abs(y[3]) + abs(y[4]) + abs(y[5])
-    rate = w * rc[0] + rc[1] + rc[2] * abs(y[2]) + rc[3] * (abs(y[0]) + abs(y[1]))
-    x = rate * h * (1.0 / STEP_ANGLE)
+    x = _step_x(y, rc, h)
     if x <= 1.0:
         return 1
     if not x < MAX_SUBDIVISION:
@@ -338,6 +356,212 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
     b[i, B_STATUS] = status
 
 
+# ----- the vectorised block path -------------------------------------------------------------------
+# Rows are stepped LANES at a time through a small workspace laid out lane-minor (quantity j of lane
+# l at ws[j * LANES + l]), so the loop over lanes is one LLVM turns into AVX2 code: every access is
+# at a compile-time offset from one pointer, so no aliasing checks are needed. Each substep, each
+# lane takes the k RK4 steps advance_row would take (k from the same rate bound, up to BLOCK_K);
+# lanes needing fewer idle while the others finish. A lane leaves the block path at the first
+# substep where it needs more than BLOCK_K steps, where a step ends needing a finer one, or where
+# its lowest possible point reaches the bottom: it is then finished by :func:`advance_row` from the
+# state at the start of that substep. Both paths do the same IEEE operations in the same order, so
+# every row gets bit for bit what :func:`advance_row` alone gives it (tests/physics/
+# test_block_path.py checks this, fallbacks included).
+LANES = 8
+#: Most RK4 steps per substep on the block path.
+BLOCK_K = 4
+_WT = N_STATE  # time
+_WP = _WT + 1  # packed params, N_PARAMS rows
+_WU = _WP + N_PARAMS  # torque, 3 rows
+_WRC = _WU + 3  # rate coefficients of _subdivision, 4 rows
+_WNEAR = _WRC + 4  # R + r: below this height contact is possible
+_WACT = _WNEAR + 1  # 1.0 while the lane is on the block path
+_WFAIL = _WACT + 1  # the substep at which it left (nsub if it never did)
+_WY0 = _WFAIL + 1  # state at the start of the substep, N_STATE rows
+_WT0 = _WY0 + N_STATE  # time at the start of the substep
+_WK = _WT0 + 1  # RK4 steps this substep
+_WHK = _WK + 1  # their length, h / k
+_WROWS = _WHK + 1
+#: Floats of scratch space a block needs.
+WORKSPACE = _WROWS * LANES
+#: Fewer rows than this in a block are stepped by advance_row directly (a block costs LANES rows).
+MIN_BLOCK_ROWS = 4
+
+
+@_jit_inline
+def _lane_state(ws: NDArray[np.float64], o: int) -> Vec:
+    W = LANES
+    return (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
+            ws[o + 6 * W], ws[o + 7 * W], ws[o + 8 * W], ws[o + 9 * W], ws[o + 10 * W],
+            ws[o + 11 * W], ws[o + 12 * W])
+
+
+@_jit_inline
+def _lane_rc(ws: NDArray[np.float64], L: int) -> tuple[float, float, float, float]:
+    W = LANES
+    r = _WRC * W + L
+    return (ws[r], ws[r + W], ws[r + 2 * W], ws[r + 3 * W])
+
+
+@_jit
+def _block_begin(ws: NDArray[np.float64], h: float, s: float) -> int:
+    """Start substep s: per lane, k as advance_row computes it, h / k, and the state to go back to.
+    Returns the largest k among the lanes still on the path (0 if none)."""
+    W = LANES
+    for L in range(W):
+        y = _lane_state(ws, L)
+        x = _step_x(y, _lane_rc(ws, L), h)
+        # _subdivision's k, as a float: 1, ceil(x), or more than BLOCK_K (also for NaN).
+        kf = 1.0 if x <= 1.0 else (math.ceil(x) if x <= BLOCK_K else BLOCK_K + 1.0)
+        act = ws[_WACT * W + L] > 0.0
+        stay = act and kf <= BLOCK_K
+        ws[_WK * W + L] = kf
+        ws[_WHK * W + L] = h / kf
+        for j in range(N_STATE):
+            ws[(_WY0 + j) * W + L] = y[j]
+        ws[_WT0 * W + L] = ws[_WT * W + L]
+        ws[_WACT * W + L] = 1.0 if stay else 0.0
+        f = _WFAIL * W + L
+        ws[f] = s if (act and not stay) else ws[f]
+    kmax = 0.0
+    for L in range(W):
+        if ws[_WACT * W + L] > 0.0 and ws[_WK * W + L] > kmax:
+            kmax = ws[_WK * W + L]
+    return int(kmax)
+
+
+@_jit
+def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
+    """RK4 step m of the current substep s, in every lane with k > m (the others are unchanged)."""
+    W = LANES
+    for L in range(W):
+        y = _lane_state(ws, L)
+        o = _WP * W + L
+        p = (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
+             ws[o + 6 * W], ws[o + 7 * W], ws[o + 8 * W], ws[o + 9 * W], ws[o + 10 * W],
+             ws[o + 11 * W], ws[o + 12 * W], ws[o + 13 * W], ws[o + 14 * W], ws[o + 15 * W],
+             ws[o + 16 * W])
+        t = ws[_WT * W + L]
+        hk = ws[_WHK * W + L]
+        u = _WU * W + L
+        wn = _rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk)
+        x = _step_x(wn, _lane_rc(ws, L), hk)
+        on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
+        good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L])
+        keep = on and good
+        fail = on and not good
+        for j in range(N_STATE):
+            ws[j * W + L] = wn[j] if keep else (ws[(_WY0 + j) * W + L] if fail else y[j])
+        ws[_WT * W + L] = t + hk if keep else (ws[_WT0 * W + L] if fail else t)
+        ws[_WACT * W + L] = 0.0 if fail else ws[_WACT * W + L]
+        f = _WFAIL * W + L
+        ws[f] = s if fail else ws[f]
+
+
+@_jit
+def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
+                   h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
+    """Rows rows[start:start + cnt] (cnt <= LANES, all FLYING) by nsub substeps, as advance_row."""
+    W = LANES
+    for L in range(W):
+        i = rows[start + L] if cnt > L else rows[start]  # idle lanes copy lane 0 (and are ignored)
+        for j in range(N_STATE):
+            ws[j * W + L] = b[i, j]
+        t = b[i, B_T]
+        ws[_WT * W + L] = t
+        for j in range(N_PARAMS):
+            ws[(_WP + j) * W + L] = b[i, B_P + j]
+        for j in range(3):
+            ws[(_WU + j) * W + L] = b[i, B_U + j]
+        rc = _rate_coefficients(load_params(b, i))
+        for j in range(4):
+            ws[(_WRC + j) * W + L] = rc[j]
+        ws[_WNEAR * W + L] = b[i, B_P + _R] + b[i, B_P + _r]
+        ok = cnt > L and math.isfinite(t) and _finite(_load_row(b, i))
+        ws[_WACT * W + L] = 1.0 if ok else 0.0
+        ws[_WFAIL * W + L] = float(nsub) if ok else 0.0
+    for s in range(nsub):
+        kmax = _block_begin(ws, h, float(s))
+        if kmax == 0:
+            break
+        for m in range(kmax):
+            _block_step(ws, float(m), float(s), land)
+    for L in range(cnt):
+        i = rows[start + L]
+        fail = int(ws[_WFAIL * W + L])
+        v = _lane_state(ws, L)
+        t = ws[_WT * W + L]
+        if fail >= nsub:
+            if _finite(v):
+                for j in range(N_STATE):
+                    b[i, j] = v[j]
+                b[i, B_T] = t
+            else:  # as advance_row: the row keeps the state it had when the call began
+                b[i, B_STATUS] = NUMERICAL_ERROR
+            continue
+        if fail == 0:
+            advance_row(b, i, h, nsub, land)
+            continue
+        # Finish on the scalar path from the start of substep `fail`; after a numerical error the
+        # row gets back the state it had when the call began, as advance_row would leave it.
+        y0 = _load_row(b, i)
+        t0 = b[i, B_T]
+        for j in range(N_STATE):
+            b[i, j] = v[j]
+        b[i, B_T] = t
+        advance_row(b, i, h, nsub - fail, land)
+        if b[i, B_STATUS] == NUMERICAL_ERROR:
+            for j in range(N_STATE):
+                b[i, j] = y0[j]
+            b[i, B_T] = t0
+
+
+@_jit
+def advance_chunk(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
+                   h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
+    """Rows rows[start:start + cnt] (cnt <= LANES), on the block path when there are enough of them;
+    ws is a scratch array of WORKSPACE floats."""
+    if cnt < MIN_BLOCK_ROWS:
+        for k in range(start, start + cnt):
+            advance_row(b, rows[k], h, nsub, land)
+    else:
+        _advance_block(b, rows, start, cnt, h, nsub, land, ws)
+
+
+@_jit
+def flying_rows(b: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Indices of the FLYING rows of a batch buffer, in order."""
+    n = b.shape[0]
+    rows = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if b[i, B_STATUS] == FLYING:
+            rows[m] = i
+            m += 1
+    return rows[:m]
+
+
+@_jit
+def advance_rows(b: NDArray[np.float64], rows: NDArray[np.int64], h: float, nsub: int,
+                 land: bool) -> None:
+    """:func:`advance` of the listed rows (each FLYING, each listed once), in one thread."""
+    m = rows.shape[0]
+    ws = np.empty(WORKSPACE)
+    for c in range(0, m, LANES):
+        advance_chunk(b, rows, c, min(LANES, m - c), h, nsub, land, ws)
+
+
+@_jit_parallel
+def advance_rows_parallel(b: NDArray[np.float64], rows: NDArray[np.int64], h: float, nsub: int,
+                          land: bool) -> None:
+    """:func:`advance_rows` with the blocks shared among numba's threads: the same numbers."""
+    m = rows.shape[0]
+    nblk = (m + LANES - 1) // LANES
+    for c in nb.prange(nblk):
+        ws = np.empty(WORKSPACE)
+        advance_chunk(b, rows, c * LANES, min(LANES, m - c * LANES), h, nsub, land, ws)
+
+
 @_jit
 def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     """Advance a batch buffer b (N, B_WIDTH) in place by nsub RK4 substeps of h seconds.
@@ -345,20 +569,26 @@ def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     Rows whose status is not FLYING on entry are left alone. A row that touches the bottom (when
     ``land``) stops at the contact state and time with status LANDED; one whose state turns
     non-finite, or would need more than MAX_SUBDIVISION steps per substep, gets NUMERICAL_ERROR and
-    keeps the state and time it had when the call began. N = 1 is the single-state case: the same
-    code.
+    keeps the state and time it had when the call began. Every row gets exactly the numbers
+    :func:`advance_row` gives it alone (N = 1 is the single-state case); rows are stepped LANES at a
+    time on the vectorised block path where that is faster.
     """
+    advance_rows(b, flying_rows(b), h, nsub, land)
+
+
+@_jit
+def advance_scalar(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
+    """:func:`advance` by :func:`advance_row` alone, one row after another: the reference the block
+    path is tested against, bit for bit."""
     for i in range(b.shape[0]):
         if b[i, B_STATUS] == FLYING:
             advance_row(b, i, h, nsub, land)
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@_jit
 def advance_parallel(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     """:func:`advance` with the rows shared among threads: same per-row code, same numbers."""
-    for i in nb.prange(b.shape[0]):
-        if b[i, B_STATUS] == FLYING:
-            advance_row(b, i, h, nsub, land)
+    advance_rows_parallel(b, flying_rows(b), h, nsub, land)
 
 
 def new_buffer(n: int) -> NDArray[np.float64]:

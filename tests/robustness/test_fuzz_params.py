@@ -100,7 +100,7 @@ def test_every_valid_torus_runs_whole_episodes_with_finite_bounded_output(
     # A NUMERICAL_ERROR is the integrator refusing a stiff torus, and only that: it happens exactly
     # when the viscous decay alone needs more RK4 steps per substep than MAX_SUBDIVISION (a
     # millimetre torus in a viscous fluid), and never when it needs a quarter of them or fewer.
-    k_damp = (params.omega1 + params.omega3) * env.unwrapped.config.h / K.STEP_ANGLE
+    k_damp = (params.omega1 + params.omega3) * env.unwrapped.config.h / K.STEP_DECAY
     event("numerical error" if "numerical_error" in info else "landed" if term else "time limit")
     if k_damp > K.MAX_SUBDIVISION:
         assert n == 1 and trunc and info["numerical_error"]
