@@ -137,11 +137,13 @@ def bench_c(quick: bool, rep: int) -> dict[str, float]:
     n = 20_000 if quick else 100_000
 
     def ours() -> float:
+        # The state goes on evolving from call to call, as in an episode (time included: the
+        # default torus's memory term does not depend on it).
         buf = make_buffer(p, y0, torque=u)
+        h = dt / nsub
         t0 = time.perf_counter()
         for _ in range(n):
-            buf[0, kernel.B_T] = 0.0
-            step(buf, dt / nsub, nsub, False)
+            step(buf, h, nsub, False)
         return (time.perf_counter() - t0) / n
 
     def scipy_rk45() -> float:

@@ -117,6 +117,18 @@ def normal(key: np.uint64, ctr: np.uint64) -> float:
 
 
 @_jit
+def normal_pair(key: np.uint64, ctr: np.uint64) -> tuple[float, float]:
+    """Two independent standard normals (both halves of Box-Muller) from the same two uniforms as
+    :func:`normal` at ctr."""
+    c2 = ctr * np.uint64(2)
+    u1 = _uniform(key, c2)
+    u2 = _uniform(key, c2 + np.uint64(1))
+    r = math.sqrt(-2.0 * math.log(u1))
+    a = 2.0 * math.pi * u2
+    return r * math.cos(a), r * math.sin(a)
+
+
+@_jit
 def _clip(x: float, lim: float) -> float:
     if x > lim:
         return lim
@@ -167,11 +179,12 @@ def _row_finite(b: NDArray[np.float64], i: int) -> bool:
 
 
 @_jit
-def _tilt(b: NDArray[np.float64], i: int) -> float:
+def _tilt_cos(b: NDArray[np.float64], i: int) -> float:
+    """cos of the tilt of row i's symmetry axis from the vertical, in [0, 1] (|R_33|)."""
     qx = b[i, 7]
     qy = b[i, 8]
     c = abs(1.0 - 2.0 * (qx * qx + qy * qy))
-    return math.acos(c if c < 1.0 else 1.0)
+    return c if c < 1.0 else 1.0
 
 
 @_jit
@@ -245,13 +258,18 @@ def _finish_row(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64],
     sig = cfg[i, C_OU_SIGMA]
     kick = sig * math.sqrt(1.0 - dec * dec)
     lim = NOISE_CLIP * sig
-    for j in range(3):
-        work[i, W_OU + j] = _clip(work[i, W_OU + j] * dec + kick * normal(rng[i, 0], rng[i, 1]), lim)
-        rng[i, 1] += np.uint64(1)
+    # Three normals from two Box-Muller pairs (the fourth is not used).
+    z0, z1 = normal_pair(rng[i, 0], rng[i, 1])
+    z2, _ = normal_pair(rng[i, 0], rng[i, 1] + np.uint64(1))
+    rng[i, 1] += np.uint64(2)
+    work[i, W_OU] = _clip(work[i, W_OU] * dec + kick * z0, lim)
+    work[i, W_OU + 1] = _clip(work[i, W_OU + 1] * dec + kick * z1, lim)
+    work[i, W_OU + 2] = _clip(work[i, W_OU + 2] * dec + kick * z2, lim)
 
     _observe_row(b, i, cfg, rng, obs)
 
-    tilt = _tilt(b, i)
+    ctilt = _tilt_cos(b, i)
+    tilt = math.acos(ctilt)
     speed = math.sqrt(b[i, 0] * b[i, 0] + b[i, 1] * b[i, 1] + b[i, 2] * b[i, 2])
     vx, vy = _world_hvel(b, i)
     hspeed = math.sqrt(vx * vx + vy * vy)
@@ -267,7 +285,7 @@ def _finish_row(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64],
     task = int(cfg[i, C_TASK])
     r_task = 0.0
     if task == TASK_LAND_FLAT:
-        r_tilt = -cfg[i, C_W_TILT] * (1.0 - math.cos(tilt)) * dt
+        r_tilt = -cfg[i, C_W_TILT] * (1.0 - ctilt) * dt
         r_rate = -cfg[i, C_W_RATE] * w12 * dt
     else:
         # Regime tasks: keep the torus from tumbling (a mild tilt penalty past 45 degrees).
@@ -381,6 +399,13 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
     (the caller raises)."""
     if not actions_finite(actions):
         return False
+    if b.shape[0] < K.MIN_BLOCK_ROWS:  # the single env: no block, no allocation
+        for i in range(b.shape[0]):
+            if b[i, K.B_STATUS] == K.FLYING:
+                _torque_row(i, b, actions, cfg, work, diag)
+                K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
+                _finish_row(i, b, cfg, rng, work, obs, terms, diag)
+        return True
     rows = K.flying_rows(b)
     m = rows.shape[0]
     ws = np.empty(K.WORKSPACE)

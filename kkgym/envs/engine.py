@@ -9,6 +9,7 @@ from the generator the caller passes (the single env's ``np_random``, or row i's
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -85,6 +86,59 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
 _DRAWS = 10
 
 
+class _AutoParallel:
+    """Chooses between the serial and the threaded batch step by timing both.
+
+    Threads pay only on idle cores: when other processes keep the cores busy, a threaded step
+    waits for the slowest thread's time slice (measured on this project's 2-core machine: 7 ms
+    instead of 0.4 ms at 1024 envs). Both paths give the same numbers, so choosing by measurement
+    changes speed only, never results. Below MIN_ROWS rows the serial step is used; otherwise each
+    path is timed over PROBE steps, the faster is used, and both are timed again every REPROBE
+    steps (the load on a machine changes).
+    """
+
+    MIN_ROWS = 64
+    PROBE = 8
+    REPROBE = 2000
+
+    def __init__(self, n: int) -> None:
+        self.enabled = n >= self.MIN_ROWS and (numba_threads() > 1)
+        self.best: dict[bool, float] = {}
+        self.samples: dict[bool, list[float]] = {False: [], True: []}
+        self.current = False
+        self.count = 0
+
+    def choose(self) -> bool:
+        if not self.enabled:
+            return False
+        self.count += 1
+        for mode in (True, False):  # probe each path until it has PROBE samples
+            if len(self.samples[mode]) < self.PROBE:
+                return mode
+        if self.count % self.REPROBE == 0:  # time both again
+            self.samples = {False: [], True: []}
+            self.best = {}
+            return True
+        return self.current
+
+    def record(self, mode: bool, seconds: float) -> None:
+        if not self.enabled:
+            return
+        s = self.samples[mode]
+        if len(s) < self.PROBE:
+            s.append(seconds)
+            if len(s) == self.PROBE:
+                self.best[mode] = sorted(s)[self.PROBE // 2]  # the median: robust to a hiccup
+                if len(self.best) == 2:
+                    self.current = self.best[True] < self.best[False]
+
+
+def numba_threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
 class Engine:
     """N episodes stepped together. All arrays are owned here and updated in place."""
 
@@ -112,7 +166,10 @@ class Engine:
         self._no_override = np.full((self.n, C.N_OVERRIDE), np.nan)
         self._nominal_rows = np.tile(self._nominal_packed, (self.n, 1))
         self._nominal_bounds = np.full(self.n, self._nominal_bound)
-        self.parallel = self.n >= 64
+        #: True / False: always / never share the rows among numba's threads; None: decide by
+        #: measuring (see :meth:`step`).
+        self.parallel: bool | None = None
+        self._auto = _AutoParallel(self.n)
         self._fast: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -217,7 +274,11 @@ class Engine:
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        if self.parallel:
+        par = self.parallel
+        if par is None:
+            par = self._auto.choose()
+        t0 = time.perf_counter()
+        if par:
             if not C.actions_finite(actions):
                 raise_nonfinite(actions)
             C.step_batch_parallel(self.buf, actions, self.cfg, self.rng, self.work, self.obs,
@@ -229,6 +290,8 @@ class Engine:
             if not f(self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms,
                      self.diag):
                 raise_nonfinite(actions)
+        if self.parallel is None:
+            self._auto.record(par, time.perf_counter() - t0)
         self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read
 
     @property

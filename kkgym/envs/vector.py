@@ -27,10 +27,9 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     Takes every argument of the single env, plus ``num_envs``, ``max_episode_steps`` (truncation,
     passed by ``gym.make_vec`` from the registration), ``autoreset_mode`` (NEXT_STEP, the
     Gymnasium default, or SAME_STEP; declared in ``metadata["autoreset_mode"]``) and ``parallel``
-    (share the rows among numba's threads; default: from 64 envs on). Threads help only on idle
-    cores: on a machine whose other cores are busy, a parallel step waits for the slowest thread's
-    time slice (measured here: 8 ms instead of 0.6 ms per 1024-env step), so pass
-    ``parallel=False`` when other processes compete for the cores.
+    (share the rows among numba's threads: True, False, or None, the default: from 64 envs on, time
+    both the serial and the threaded step and use the faster, re-checking every 2000 steps, since
+    threads pay only on idle cores; both give the same numbers).
 
     Row i seeded with ``seed + i`` produces exactly the numbers of a single env reset with
     ``seed + i`` and given the same actions (the step is one compiled function over rows; a single env
@@ -85,6 +84,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             if not isinstance(parallel, (bool, np.bool_)):
                 raise ValueError(f"parallel must be None, True or False, got {parallel!r}")
             self._engine.parallel = bool(parallel)
+        self.parallel = parallel
         self.render_mode = None
         high = self.config.observation_bounds()
         self.single_observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)

@@ -115,8 +115,10 @@ def added_mass_factor(t: float, p: Params) -> float:
 
 
 @_jit_inline
-def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
-    """dy/dt at (t, y): body torque (u0, u1, u2) N m = control + disturbance."""
+def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool = False) -> Vec:
+    """dy/dt at (t, y): body torque (u0, u1, u2) N m = control + disturbance. ``fixed`` (a constant
+    at each call site) promises FIXED memory, so the vectorised block path need not compute the
+    ELAPSED factor in every lane: the same value where the promise holds."""
     v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
 
     # Rotation matrix body -> world.
@@ -133,7 +135,10 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
     gamma = p[_GAMMA]
     g = p[_G]
     # 1 / (gamma + 1/2 + B_U delta): a packed constant for FIXED memory, tau = t when ELAPSED.
-    invM = 1.0 / added_mass_factor(t, p) if p[_TAU] < 0.0 else p[_INVM]
+    if fixed:
+        invM = p[_INVM]
+    else:
+        invM = 1.0 / added_mass_factor(t, p) if p[_TAU] < 0.0 else p[_INVM]
     A = gamma * invM
 
     # Eq. (1): F/m_f + (gamma - 1) g_b, with g_b = R^T (0, 0, -g) = -g (r20, r21, r22).
@@ -176,12 +181,13 @@ def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.
 
 
 @_jit_inline
-def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
-    """One classical RK4 step of size h from (t, y)."""
-    k1 = _f(t, y, p, u0, u1, u2)
-    k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
-    k3 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2)
-    k4 = _f(t + h, _axpy(y, h, k3), p, u0, u1, u2)
+def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
+         fixed: bool = False) -> Vec:
+    """One classical RK4 step of size h from (t, y) (``fixed``: see :func:`_f`)."""
+    k1 = _f(t, y, p, u0, u1, u2, fixed)
+    k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2, fixed)
+    k3 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2, fixed)
+    k4 = _f(t + h, _axpy(y, h, k3), p, u0, u1, u2, fixed)
     return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -430,8 +436,8 @@ def _block_begin(ws: NDArray[np.float64], h: float, s: float) -> int:
     return int(kmax)
 
 
-@_jit
-def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
+@_jit_inline
+def _block_step_impl(ws: NDArray[np.float64], m: float, s: float, land: bool, fixed: bool) -> None:
     """RK4 step m of the current substep s, in every lane with k > m (the others are unchanged)."""
     W = LANES
     for L in range(W):
@@ -444,7 +450,7 @@ def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None
         t = ws[_WT * W + L]
         hk = ws[_WHK * W + L]
         u = _WU * W + L
-        wn = _rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk)
+        wn = _rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk, fixed)
         x = _step_x(wn, _lane_rc(ws, L), hk)
         on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
         good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L])
@@ -456,6 +462,17 @@ def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None
         ws[_WACT * W + L] = 0.0 if fail else ws[_WACT * W + L]
         f = _WFAIL * W + L
         ws[f] = s if fail else ws[f]
+
+
+@_jit
+def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
+    _block_step_impl(ws, m, s, land, False)
+
+
+@_jit
+def _block_step_fixed(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
+    """_block_step for a block whose lanes all have FIXED memory."""
+    _block_step_impl(ws, m, s, land, True)
 
 
 @_jit
@@ -480,12 +497,18 @@ def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, 
         ok = cnt > L and math.isfinite(t) and _finite(_load_row(b, i))
         ws[_WACT * W + L] = 1.0 if ok else 0.0
         ws[_WFAIL * W + L] = float(nsub) if ok else 0.0
+    fixed = True
+    for L in range(cnt):
+        fixed = fixed and b[rows[start + L], B_P + _TAU] >= 0.0
     for s in range(nsub):
         kmax = _block_begin(ws, h, float(s))
         if kmax == 0:
             break
         for m in range(kmax):
-            _block_step(ws, float(m), float(s), land)
+            if fixed:
+                _block_step_fixed(ws, float(m), float(s), land)
+            else:
+                _block_step(ws, float(m), float(s), land)
     for L in range(cnt):
         i = rows[start + L]
         fail = int(ws[_WFAIL * W + L])
@@ -573,6 +596,11 @@ def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     :func:`advance_row` gives it alone (N = 1 is the single-state case); rows are stepped LANES at a
     time on the vectorised block path where that is faster.
     """
+    if b.shape[0] < MIN_BLOCK_ROWS:  # no block: spare the two small allocations
+        for i in range(b.shape[0]):
+            if b[i, B_STATUS] == FLYING:
+                advance_row(b, i, h, nsub, land)
+        return
     advance_rows(b, flying_rows(b), h, nsub, land)
 
 
@@ -597,11 +625,18 @@ def new_buffer(n: int) -> NDArray[np.float64]:
 
 
 def fast_advance() -> Callable[[NDArray[np.float64], float, int, bool], None]:
-    """:func:`advance` without numba's type dispatch (about half the call overhead), for the
-    single env's hot path. Arguments must be exactly (C-contiguous float64 2-D, float, int, bool)."""
+    """:func:`advance` without numba's type dispatch and without releasing the GIL (together about
+    0.5 us of a call's overhead), for calls on a single state. Arguments must be exactly
+    (C-contiguous float64 2-D, float, int, bool)."""
     sig = (nb.float64[:, ::1], nb.float64, nb.int64, nb.boolean)
-    advance.compile(sig)
-    return advance.overloads[sig].entry_point  # type: ignore[attr-defined, no-any-return]
+    _advance_holding_gil.compile(sig)
+    return _advance_holding_gil.overloads[sig].entry_point  # type: ignore[attr-defined, no-any-return]
+
+
+# Compiled without nogil: for a call of a microsecond, releasing and retaking the GIL is ~0.1 us.
+@nb.njit(cache=True, error_model="numpy")
+def _advance_holding_gil(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
+    advance(b, h, nsub, land)
 
 
 def rhs_py(t: float, y: NDArray[np.float64], p: NDArray[np.float64],

@@ -102,10 +102,12 @@ def test_reset_mask_resets_only_the_chosen_rows() -> None:
     assert not np.array_equal(before[1], after[1])
 
 
-def test_parallel_path_gives_the_same_numbers_as_the_serial_one() -> None:
-    # Batches of 64 and more are stepped with both threads; rows must not notice.
-    big = FallingTorusVectorEnv(num_envs=70, release_height=0.3)
-    small = FallingTorusVectorEnv(num_envs=2, release_height=0.3)
+@pytest.mark.parametrize("parallel", [True, None], ids=["threads", "auto"])
+def test_parallel_path_gives_the_same_numbers_as_the_serial_one(parallel: bool | None) -> None:
+    # Batches stepped with both threads (or switching between the paths, as the automatic choice
+    # does while it probes them) must give every row the numbers of a small serial batch.
+    big = FallingTorusVectorEnv(num_envs=70, release_height=0.3, parallel=parallel)
+    small = FallingTorusVectorEnv(num_envs=2, release_height=0.3, parallel=False)
     big.reset(seed=0)
     small.reset(seed=[68, 69])
     rng = np.random.default_rng(5)
@@ -149,3 +151,26 @@ def test_sb3_adapter_auto_resets_with_terminal_observation_and_seeds() -> None:
 
     a, b = run(3), run(3)
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_automatic_parallel_choice_probes_both_paths_and_keeps_the_faster() -> None:
+    from kkgym.envs.engine import _AutoParallel
+
+    auto = _AutoParallel(1024)
+    if not auto.enabled:
+        pytest.skip("numba has one thread here")
+    seen = []
+    for _ in range(2 * auto.PROBE):
+        mode = auto.choose()
+        seen.append(mode)
+        auto.record(mode, 1e-3 if mode else 4e-3)  # threads 4 times faster
+    assert seen.count(True) == auto.PROBE and seen.count(False) == auto.PROBE
+    assert all(auto.choose() for _ in range(100))
+    # The load changes: threads now slow. After the next re-probe the serial path is kept.
+    while auto.count % auto.REPROBE != auto.REPROBE - 1:
+        auto.choose()
+    for _ in range(2 * auto.PROBE):
+        mode = auto.choose()
+        auto.record(mode, 8e-3 if mode else 4e-3)
+    assert not any(auto.choose() for _ in range(100))
+    assert not _AutoParallel(8).enabled  # small batches are stepped serially
