@@ -71,6 +71,8 @@ def vector_step_time(make: Callable[[], Any], n: int, steps: int, action_fn: Cal
 def kkgym_vec(n: int, **kw: Any) -> Callable[[], Any]:
     import gymnasium as gym
 
+    import kkgym  # noqa: F401 (registers the ids)
+
     return lambda: gym.make_vec("FallingTorus-v0", num_envs=n, **kw)
 
 

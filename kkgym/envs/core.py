@@ -418,9 +418,11 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
 def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
                         cfg: NDArray[np.float64], rng: NDArray[np.uint64],
                         work: NDArray[np.float64], obs: NDArray[np.float32],
-                        terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+                        terms: NDArray[np.float64], diag: NDArray[np.float64]) -> bool:
     """:func:`step_batch` with the kernel's blocks of rows shared among threads: the same per-row
-    code and numbers. The caller has checked that the actions are finite."""
+    code and numbers."""
+    if not actions_finite(actions):
+        return False
     rows = K.flying_rows(b)
     m = rows.shape[0]
     nblk = (m + K.LANES - 1) // K.LANES
@@ -428,56 +430,70 @@ def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
         ws = np.empty(K.WORKSPACE)
         s = c * K.LANES
         _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag, ws)
+    return True
 
 
 # ----- the vector env's per-step outcome -----------------------------------------------------------
-#: Rows of the per-step info block written by :func:`outcomes` (the vector env's per-step infos).
+#: Rows of the info block written by :func:`outcomes`: the vector env's per-step infos, then the
+#: end-of-episode ones (0 where a row did not land this step).
 I_TILT_DEG = 0
 I_HEIGHT = 1
 I_CLEARANCE = 2
 I_TIME = 3
 I_TERMS = 4  # the five reward terms, in TERM_NAMES order
-N_INFO = I_TERMS + 5
+I_LANDING_TILT = I_TERMS + 5  # deg
+I_LANDING_SPEED = I_LANDING_TILT + 1  # m/s
+I_FALL_TIME = I_LANDING_SPEED + 1  # s
+N_INFO = I_FALL_TIME + 1
 
 
 @_jit
 def outcomes(b: NDArray[np.float64], terms: NDArray[np.float64], diag: NDArray[np.float64],
              steps: NDArray[np.int64], restart: NDArray[np.bool_], max_time: float,
-             max_steps: int, terminated: NDArray[np.bool_], truncated: NDArray[np.bool_],
-             numerical: NDArray[np.bool_], rewards: NDArray[np.float64],
-             info: NDArray[np.float64]) -> int:
-    """After a batch step: per row, terminated (landed), truncated (a numerical error, the time
+             max_steps: int, success_tilt_deg: float, is_flat: bool,
+             terminated: NDArray[np.bool_], truncated: NDArray[np.bool_],
+             numerical: NDArray[np.bool_], landed: NDArray[np.bool_], success: NDArray[np.bool_],
+             rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
+    """After a batch step, per row: terminated (landed), truncated (a numerical error, the time
     limit, or max_steps when >= 0: Gymnasium's TimeLimit truncates at the step limit even when the
-    episode also terminated), the reward, and the per-step info block (N_INFO, N). Rows in
-    ``restart`` were not stepped (NEXT_STEP autoreset): all False, reward 0. Returns how many rows
-    ended."""
+    episode also terminated), numerical, landed and success (where the episode ended), the reward,
+    and the info block (N_INFO, N). Rows in ``restart`` were not stepped (NEXT_STEP autoreset):
+    all False, reward 0. Returns how many rows ended."""
     n = b.shape[0]
     ended = 0
     for i in range(n):
+        st = b[i, K.B_STATUS]
+        tilt_deg = math.degrees(diag[i, D_TILT])
+        term = False
+        trunc = False
+        num = False
         if restart[i]:
-            terminated[i] = False
-            truncated[i] = False
-            numerical[i] = False
             rewards[i] = 0.0
         else:
-            st = b[i, K.B_STATUS]
             term = st == K.LANDED
             num = st == K.NUMERICAL_ERROR
             trunc = (num or b[i, K.B_T] >= max_time - 1e-9) and not term
             if max_steps >= 0 and steps[i] >= max_steps:
                 trunc = True
-            terminated[i] = term
-            truncated[i] = trunc
-            numerical[i] = num
             rewards[i] = terms[i, R_TOTAL]
-            if term or trunc:
-                ended += 1
-        info[I_TILT_DEG, i] = math.degrees(diag[i, D_TILT])
+        terminated[i] = term
+        truncated[i] = trunc
+        numerical[i] = num
+        end = term or trunc
+        if end:
+            ended += 1
+        land = end and st == K.LANDED
+        landed[i] = land
+        success[i] = land and is_flat and tilt_deg <= success_tilt_deg
+        info[I_TILT_DEG, i] = tilt_deg
         info[I_HEIGHT, i] = b[i, K.B_Y + 12]
         info[I_CLEARANCE, i] = diag[i, D_CLEARANCE]
         info[I_TIME, i] = b[i, K.B_T]
         for j in range(5):
             info[I_TERMS + j, i] = terms[i, j]
+        info[I_LANDING_TILT, i] = tilt_deg if land else 0.0
+        info[I_LANDING_SPEED, i] = diag[i, D_SPEED] if land else 0.0
+        info[I_FALL_TIME, i] = b[i, K.B_T] if land else 0.0
     return ended
 
 
@@ -578,3 +594,26 @@ def fast_step_batch() -> object:
         step_batch.compile(sig)
         _FAST["step"] = step_batch.overloads[sig].entry_point  # type: ignore[attr-defined]
     return _FAST["step"]
+
+
+class FastCall:
+    """Calls one of this module's compiled functions through the entry point compiled for the
+    argument types of its first call, skipping numba's dispatch, which costs about 1-2 us per array
+    argument (40 us for the 16 arguments of :func:`outcomes`). Every call through one FastCall must
+    pass arguments of the same types (the environments' own arrays, at fixed call sites)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._entry: object = None
+
+    def __call__(self, *args: object) -> object:
+        entry = self._entry
+        if entry is None:
+            fn = globals()[self.name]
+            sig = tuple(nb.typeof(a) for a in args)
+            fn.compile(sig)
+            entry = self._entry = fn.overloads[sig].entry_point
+        return entry(*args)  # type: ignore[operator]
+
+    def __getstate__(self) -> dict[str, object]:
+        return {"name": self.name, "_entry": None}  # an entry point does not pickle

@@ -170,12 +170,10 @@ class Engine:
         #: measuring (see :meth:`step`).
         self.parallel: bool | None = None
         self._auto = _AutoParallel(self.n)
-        self._fast: Any = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        s = self.__dict__.copy()
-        s["_fast"] = None  # a compiled entry point does not pickle; it is looked up again on use
-        return s
+        self._step_serial = C.FastCall("step_batch")
+        self._step_parallel = C.FastCall("step_batch_parallel")
+        self._start_one = C.FastCall("start_rows")
+        self._start_many = C.FastCall("start_rows")
 
     # ----- reset --------------------------------------------------------------------------------
     def _limits(self) -> NDArray[np.float64]:
@@ -231,10 +229,10 @@ class Engine:
         if "height" in opts:
             over[0, C.O_HEIGHT] = _option("height", opts["height"], 0.0, cfgn.release_height)
         packed = self._nominal_packed if params is cfgn.nominal else params.pack()
-        bad = C.start_rows(np.array([i], dtype=np.int64), u.reshape(1, 6), np.array([key], dtype=np.uint64),
-                           over, packed[None, :], np.array([cfgn.torque_bound_for(params)]),
-                           self._lim, self.buf, self.cfg, self.rng, self.work, self.obs, self.terms,
-                           self.diag, self.steps)
+        bad = int(self._start_one(  # type: ignore[call-overload]
+            np.array([i], dtype=np.int64), u.reshape(1, 6), np.array([key], dtype=np.uint64), over,
+            packed[None, :], np.array([cfgn.torque_bound_for(params)]), self._lim, self.buf,
+            self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
         if bad >= 0:
             tilt = math.radians(cfgn.max_tilt_deg) * u[0] if math.isnan(over[0, C.O_TILT]) \
                 else over[0, C.O_TILT]
@@ -257,11 +255,11 @@ class Engine:
         m = len(rows)
         v = self._draws[:m]
         for k, i in enumerate(rows.tolist()):
-            v[k] = gens[i].random(_DRAWS)  # as _draw
-        bad = C.start_rows(rows, v[:, 3:9], (v[:, 9] * 9007199254740992.0).astype(np.uint64),
-                           self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m],
-                           self._lim, self.buf, self.cfg, self.rng, self.work, self.obs, self.terms,
-                           self.diag, self.steps)
+            gens[i].random(out=v[k])  # as _draw, without an allocation
+        bad = int(self._start_many(  # type: ignore[call-overload]
+            rows, v[:, 3:9], (v[:, 9] * 9007199254740992.0).astype(np.uint64),
+            self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m], self._lim,
+            self.buf, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
         if bad >= 0:  # EnvConfig validates the release height against the nominal torus
             raise RuntimeError(f"row {rows[bad]} would start touching the bottom")
         for i in rows.tolist():
@@ -278,18 +276,10 @@ class Engine:
         if par is None:
             par = self._auto.choose()
         t0 = time.perf_counter()
-        if par:
-            if not C.actions_finite(actions):
-                raise_nonfinite(actions)
-            C.step_batch_parallel(self.buf, actions, self.cfg, self.rng, self.work, self.obs,
-                                  self.terms, self.diag)
-        else:
-            f = self._fast
-            if f is None:
-                f = self._fast = C.fast_step_batch()
-            if not f(self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms,
-                     self.diag):
-                raise_nonfinite(actions)
+        ok = (self._step_parallel if par else self._step_serial)(
+            self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag)
+        if not ok:
+            raise_nonfinite(actions)
         if self.parallel is None:
             self._auto.record(par, time.perf_counter() - t0)
         self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read

@@ -94,6 +94,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
+        self._all_rows = np.ones(self.num_envs, dtype=bool)  # never written
+        self._outcomes = C.FastCall("outcomes")
         self._started = False
         self._record = self.config.task is not Task.LAND_FLAT
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
@@ -133,7 +135,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             self._reset_row(int(i), opts)
         self._done[rows] = False
         self._started = True
-        return self._engine.obs.copy(), self._infos(None)
+        _, _, numerical, landed, success, _, block, _ = self._outcome(self._all_rows)
+        return self._engine.obs.copy(), self._infos(block, None, numerical, landed, success)
 
     def _reset_row(self, i: int, opts: Mapping[str, Any] | None) -> None:
         self._engine.reset_row(i, self._gens[i], opts)
@@ -170,7 +173,6 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             actions = np.ascontiguousarray(np.clip(a, -1.0, 1.0), dtype=np.float32)
         a32 = actions
 
-        n = self.num_envs
         next_step = self.autoreset_mode is AutoresetMode.NEXT_STEP
         restart = self._done if next_step else self._no_rows
         some_restart = next_step and bool(restart.any())
@@ -179,21 +181,15 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             # during the batch step by marking them not FLYING.
             e.buf[restart, K.B_STATUS] = K.LANDED
         e.step(a32)
-        terminated = np.empty(n, dtype=bool)
-        truncated = np.empty(n, dtype=bool)
-        numerical = np.empty(n, dtype=bool)
-        rewards = np.empty(n)
-        info_block = np.empty((C.N_INFO, n))
-        ended = C.outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
-                           -1 if self.max_episode_steps is None else self.max_episode_steps,
-                           terminated, truncated, numerical, rewards, info_block)
+        out = self._outcome(restart)
+        terminated, truncated, numerical, landed, success, rewards, info_block, ended = out
         if some_restart:
             self._autoreset(np.flatnonzero(restart))
         if self._record:
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
         done = terminated | truncated if ended else self._no_rows
-        infos = self._infos(done if ended else None, numerical, info_block)
+        infos = self._infos(info_block, done if ended else None, numerical, landed, success)
         if "regime" in infos:
             task = self.config.task
             bonus = np.array([e.weights.regime_reward(task, r) if d else 0.0  # type: ignore[arg-type]
@@ -211,18 +207,28 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             self._done = done.copy() if ended else self._no_rows.copy()
         return obs, rewards, terminated, truncated, infos
 
-    def _infos(self, done: NDArray[np.bool_] | None, numerical: NDArray[np.bool_] | None = None,
-               block: NDArray[np.float64] | None = None) -> dict[str, Any]:
+    def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
+        """The compiled per-row outcome of a step (see :func:`kkgym.envs.core.outcomes`)."""
+        e = self._engine
+        n = self.num_envs
+        # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
+        # stall on 4K aliasing, 5 times slower here.
+        flags = np.empty((5, n + 64), dtype=bool)[:, :n]
+        rewards = np.empty(n)
+        block = np.empty((C.N_INFO, n + 8))[:, :n]
+        ended = self._outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
+                           -1 if self.max_episode_steps is None else self.max_episode_steps,
+                           self.config.success_tilt_deg, self.config.task is Task.LAND_FLAT,
+                           flags[0], flags[1], flags[2], flags[3], flags[4], rewards, block)
+        return (*flags, rewards, block, ended)
+
+    def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
+               numerical: NDArray[np.bool_], landed: NDArray[np.bool_],
+               success: NDArray[np.bool_]) -> dict[str, Any]:
         """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``),
         the end-of-episode keys with their masks."""
         e = self._engine
-        d = e.diag
         n = self.num_envs
-        if block is None:  # after reset()
-            block = np.empty((C.N_INFO, n))
-            C.outcomes(e.buf, e.terms, d, e.steps, np.ones(n, dtype=bool), 0.0, -1,
-                       np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty(n, dtype=bool),
-                       np.empty(n), block)
         infos: dict[str, Any] = {
             "tilt_deg": block[C.I_TILT_DEG],
             "height": block[C.I_HEIGHT],
@@ -236,22 +242,19 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         for k in _PER_STEP_INFO:
             infos["_" + k] = ones
         if done is not None and done.any():
-            landed = (e.buf[:, K.B_STATUS] == K.LANDED) & done
-            tilt = block[C.I_TILT_DEG]
-            is_flat = self.config.task is Task.LAND_FLAT
             infos["landed"] = landed
-            infos["_landed"] = done.copy()
-            infos["success"] = landed & is_flat & (tilt <= self.config.success_tilt_deg)
+            infos["_landed"] = done
+            infos["success"] = success
             infos["_success"] = done.copy()
-            infos["tilt_at_landing_deg"] = np.where(landed, tilt, 0.0)
-            infos["_tilt_at_landing_deg"] = landed
-            infos["landing_speed"] = np.where(landed, d[:, C.D_SPEED], 0.0)
-            infos["_landing_speed"] = landed
-            infos["fall_time"] = np.where(landed, e.buf[:, K.B_T], 0.0)
-            infos["_fall_time"] = landed
-            if numerical is not None and (numerical & done).any():
+            infos["tilt_at_landing_deg"] = block[C.I_LANDING_TILT]
+            infos["_tilt_at_landing_deg"] = landed.copy()
+            infos["landing_speed"] = block[C.I_LANDING_SPEED]
+            infos["_landing_speed"] = landed.copy()
+            infos["fall_time"] = block[C.I_FALL_TIME]
+            infos["_fall_time"] = landed.copy()
+            if numerical.any():
                 infos["numerical_error"] = numerical & done
-                infos["_numerical_error"] = numerical & done
+                infos["_numerical_error"] = infos["numerical_error"].copy()
             if self._record:
                 from kkgym.envs.regime_info import classify_path
 
