@@ -599,8 +599,10 @@ def fast_step_batch() -> object:
 class FastCall:
     """Calls one of this module's compiled functions through the entry point compiled for the
     argument types of its first call, skipping numba's dispatch, which costs about 1-2 us per array
-    argument (40 us for the 16 arguments of :func:`outcomes`). Every call through one FastCall must
-    pass arguments of the same types (the environments' own arrays, at fixed call sites)."""
+    argument. Every call through one FastCall must pass arguments of the same numba types as the
+    first, layout included: the entry point does not check, so a strided array where the first
+    call passed a contiguous one is misread. Call sites pass arrays they own, allocated the same
+    way each time (np.ascontiguousarray where a slice could be either)."""
 
     def __init__(self, name: str) -> None:
         self.name = name

@@ -257,7 +257,7 @@ class Engine:
         for k, i in enumerate(rows.tolist()):
             gens[i].random(out=v[k])  # as _draw, without an allocation
         bad = int(self._start_many(  # type: ignore[call-overload]
-            rows, v[:, 3:9], (v[:, 9] * 9007199254740992.0).astype(np.uint64),
+            rows, np.ascontiguousarray(v[:, 3:9]), (v[:, 9] * 9007199254740992.0).astype(np.uint64),
             self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m], self._lim,
             self.buf, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
         if bad >= 0:  # EnvConfig validates the release height against the nominal torus
