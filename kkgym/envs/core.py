@@ -314,11 +314,14 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
         # Planar oscillation: the fluctuation along a running principal axis of the fluctuation,
         # minus the fluctuation across it and half the mean drift. The axis is the leading
         # eigenvector of the running mean of the outer product of the fluctuation's direction, kept
-        # as a doubled-angle vector.
+        # as a doubled-angle vector, averaged over 30 s: an axis that followed the motion within
+        # seconds (2.5 s before) turned along with an elliptic or precessing swing and paid it as
+        # planar, which PPO exploited (planarity ~0.56, classified undetermined).
         n2 = fx * fx + fy * fy
         if n2 > 0.0:
-            work[i, W_AXIS] = 0.98 * work[i, W_AXIS] + 0.02 * (fx * fx - fy * fy) / n2
-            work[i, W_AXIS + 1] = 0.98 * work[i, W_AXIS + 1] + 0.02 * 2.0 * fx * fy / n2
+            aa = min(1.0, dt / 30.0)
+            work[i, W_AXIS] = (1.0 - aa) * work[i, W_AXIS] + aa * (fx * fx - fy * fy) / n2
+            work[i, W_AXIS + 1] = (1.0 - aa) * work[i, W_AXIS + 1] + aa * 2.0 * fx * fy / n2
         ang = 0.5 * math.atan2(work[i, W_AXIS + 1], work[i, W_AXIS])
         ex = math.cos(ang)
         ey = math.sin(ang)
