@@ -342,7 +342,8 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
         raise ValueError(f"unknown controller {spec!r}; valid: {valid}")
     if h is H.Heuristic.RANDOM:
         kwargs.setdefault("seed", seed)
-    if h in (H.Heuristic.SINUSOIDAL, H.Heuristic.ROTATING, H.Heuristic.CHAOTIC):
+    if h in (H.Heuristic.SINUSOIDAL, H.Heuristic.ROTATING, H.Heuristic.CHAOTIC,
+             H.Heuristic.ZIGZAG_TILT, H.Heuristic.SWING, H.Heuristic.CHAOTIC_TILT):
         kw, _, _ = env_construction(env_id, env_kwargs)
         kwargs.setdefault("control_dt", float(kw.get("control_dt", 0.025)))
     try:

@@ -10,6 +10,13 @@ exactly like a trained policy.
 - :class:`SinusoidalTorque`, :class:`RotatingTorque`, :class:`ChaoticTorque`: open-loop torques that
   try to induce the zigzag, helical and chaotic path regimes. They depend on time only, so they keep a
   per-env step counter in ``state`` (an int64 array (N,)), restarted where ``episode_start`` is True.
+- :class:`ZigzagTilt`, :class:`SwingOscillator`, :class:`ChaoticTilt`: closed-loop regime inducers.
+  They steer the symmetry axis to a tilt target given in the WORLD frame (read from obs[6:12]), with
+  PD on the tilt error and spin damping, so the plane of the motion does not turn with the torus's
+  spin as a body-fixed torque's does. ZigzagTilt swings the target through a sinusoid in a fixed
+  vertical plane; SwingOscillator is time-free (the target opposes the observed horizontal velocity
+  along a world axis, and the lag of the glide makes that a limit cycle); ChaoticTilt drives the
+  target with a Lorenz system integrated per env.
 
 Observation layout (see :class:`kkgym.envs.FallingTorusEnv`): obs[3:6] is the body angular velocity
 over 5 rad/s; obs[6:9] is the world vertical in body coordinates.
@@ -68,6 +75,9 @@ class Heuristic(enum.Enum):
     SINUSOIDAL = "sinusoidal"
     ROTATING = "rotating"
     CHAOTIC = "chaotic"
+    ZIGZAG_TILT = "zigzag_tilt"
+    SWING = "swing"
+    CHAOTIC_TILT = "chaotic_tilt"
 
 
 def _as_batch(observation: Any) -> tuple[NDArray[np.float32], bool]:
@@ -381,6 +391,229 @@ def _lorenz_rk4(x: NDArray[np.float64], h: float) -> NDArray[np.float64]:
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+# ----- closed-loop regime inducers ---------------------------------------------------------------
+def _world_frame(obs: NDArray[np.float32]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                    NDArray[np.float64]]:
+    """World x, y, z axes in body coordinates (N, 3) each, from obs[9:12] and obs[6:9]."""
+    z = obs[:, VERTICAL].astype(np.float64)
+    x = obs[:, WORLD_X].astype(np.float64)
+    return x, np.cross(z, x), z
+
+
+def world_horizontal_velocity(obs: NDArray[np.float32]) -> NDArray[np.float64]:
+    """World-frame horizontal velocity (N, 2) in units of the observation's 0.25 m/s."""
+    x, y, _ = _world_frame(obs)
+    v = obs[:, 0:3].astype(np.float64)
+    return np.stack([(x * v).sum(axis=1), (y * v).sum(axis=1)], axis=1)
+
+
+class TiltTracker(Controller):
+    """Closed loop: steer the symmetry axis (either face up) to a target direction given in the
+    world frame, a unit vector n with horizontal part h = :meth:`target` (N, 2) and vertical part
+    sqrt(1 - |h|^2).
+
+    With n expressed in body coordinates (n_b = h_x x_b + h_y y_b + n_z z_b, from the observed world
+    axes x_b = obs[9:12], z_b = obs[6:9], y_b = z_b x x_b), the rotation that brings s e3 onto n
+    (s = sign z_b3) is about s e3 x n_b = s (-n_b2, n_b1, 0), of length sin(error), so
+
+        a = (kp s (-n_b2) - kd W1, kp s n_b1 - kd W2, -spin_damping W3),     W = obs[3:6],
+
+    the leveling law of :class:`PDLeveler` with the vertical replaced by the target (h = 0 levels).
+    The error is measured in the world frame, so the spin of the torus about e3 does not turn the
+    target with it. ``state`` is the per-env step counter, as for :class:`OpenLoopTorque` (t = k dt);
+    subclasses may keep more per-env state.
+    """
+
+    def __init__(self, kp: float = 10.0, kd: float = 10.0, spin_damping: float = 3.0,
+                 control_dt: float = 0.025) -> None:
+        self.kp = _finite("kp", kp, 0.0)
+        self.kd = _finite("kd", kd, 0.0)
+        self.spin_damping = _finite("spin_damping", spin_damping, 0.0)
+        self.control_dt = _finite("control_dt", control_dt, 0.0)
+        if self.control_dt <= 0.0:
+            raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
+
+    def _steps(self, n: int, state: Any, episode_start: Any) -> tuple[NDArray[np.int64],
+                                                                      NDArray[np.bool_]]:
+        if state is None:
+            steps = np.zeros(n, dtype=np.int64)
+            start = np.ones(n, dtype=bool)
+        else:
+            steps = np.array(state, dtype=np.int64).reshape(-1)
+            if steps.shape != (n,):
+                raise ValueError(
+                    f"state must be the step counters returned by the previous call, shape ({n},), "
+                    f"got shape {np.shape(state)}"
+                )
+            start = np.zeros(n, dtype=bool)
+        if episode_start is not None:
+            es = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if es.shape not in ((n,), (1,)):
+                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+            start = start | np.broadcast_to(es, (n,))
+            steps = np.where(start, 0, steps)
+        return steps, start
+
+    def _advance(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[np.float64], Any
+    ]:
+        """The target (N, 2) for this call and the state to return (here: step counters)."""
+        steps, start = self._steps(obs.shape[0], state, episode_start)
+        return self.target(steps, start, obs), steps + 1
+
+    def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[Any], Any
+    ]:
+        h, new_state = self._advance(obs, state, episode_start)
+        x, y, z = _world_frame(obs)
+        hz = np.sqrt(np.clip(1.0 - (h * h).sum(axis=1), 0.0, 1.0))
+        nb = h[:, :1] * x + h[:, 1:2] * y + hz[:, None] * z
+        w = obs[:, OMEGA].astype(np.float64)
+        s = np.where(z[:, 2] >= 0.0, 1.0, -1.0)
+        a = np.empty((obs.shape[0], ACT_DIM))
+        a[:, 0] = self.kp * s * -nb[:, 1] - self.kd * w[:, 0]
+        a[:, 1] = self.kp * s * nb[:, 0] - self.kd * w[:, 1]
+        a[:, 2] = -self.spin_damping * w[:, 2]
+        return a, new_state
+
+    @abc.abstractmethod
+    def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
+               obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        """Horizontal part (N, 2) of the target axis, |h| < 1, at step ``steps`` (``start`` marks
+        the envs whose episode begins at this call)."""
+
+
+class ZigzagTilt(TiltTracker):
+    """Swing the tilt through amplitude_deg sin(2 pi f t) in the world-fixed vertical plane at
+    ``heading_deg`` from world x: the torus glides toward its lower edge, so its path swings in
+    that plane (the zigzag regime). Defaults: 10 deg at 0.2 Hz, 11 swings in a 55 s record, lateral
+    amplitude about 1.4 D.
+    """
+
+    def __init__(self, amplitude_deg: float = 10.0, frequency_hz: float = 0.2,
+                 heading_deg: float = 0.0, kp: float = 10.0, kd: float = 10.0,
+                 spin_damping: float = 3.0, control_dt: float = 0.025) -> None:
+        super().__init__(kp, kd, spin_damping, control_dt)
+        self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
+        self.frequency_hz = _finite("frequency_hz", frequency_hz, 0.0)
+        self.heading_deg = _finite("heading_deg", heading_deg, -360.0, 360.0)
+
+    def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
+               obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        t = steps.astype(np.float64) * self.control_dt
+        m = math.sin(math.radians(self.amplitude_deg)) * np.sin(2.0 * math.pi * self.frequency_hz * t)
+        psi = math.radians(self.heading_deg)
+        return np.stack([m * math.cos(psi), m * math.sin(psi)], axis=1)
+
+
+class SwingOscillator(TiltTracker):
+    """A time-free zigzag: the tilt target opposes the observed world horizontal velocity along the
+    world axis at ``heading_deg``, h = -sin(amplitude_deg) tanh(v_along / v0) along it, and zero
+    across it. The torus tilts against its sideways motion, the glide reverses after a lag, and the
+    loop (PD tilt response, then the glide's) settles into a limit cycle in that vertical plane.
+    Being a function of the observation alone, it is a policy an MLP can represent. Defaults
+    (15 deg, v0 = 0.01 m/s, soft kp = 2, kd = 6): about 0.55 Hz swings, amplitude about 0.5 D.
+    """
+
+    def __init__(self, amplitude_deg: float = 15.0, v0: float = 0.01, heading_deg: float = 0.0,
+                 kp: float = 2.0, kd: float = 6.0, spin_damping: float = 3.0,
+                 control_dt: float = 0.025) -> None:
+        super().__init__(kp, kd, spin_damping, control_dt)
+        self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
+        self.v0 = _finite("v0", v0, 0.0)
+        if self.v0 <= 0.0:
+            raise ValueError(f"v0 must be > 0 m/s, got {v0!r}")
+        self.heading_deg = _finite("heading_deg", heading_deg, -360.0, 360.0)
+
+    def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
+               obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        psi = math.radians(self.heading_deg)
+        e = np.array([math.cos(psi), math.sin(psi)])
+        v_along = 0.25 * world_horizontal_velocity(obs) @ e  # m/s
+        m = -math.sin(math.radians(self.amplitude_deg)) * np.tanh(v_along / self.v0)
+        return m[:, None] * e[None, :]
+
+
+class ChaoticTilt(TiltTracker):
+    """Drive the world-frame tilt target with the Lorenz system (sigma 10, rho 28, beta 8/3), one
+    copy per env integrated alongside its episode by RK4 (``time_scale`` Lorenz time units per
+    second, 10 substeps per control step): h = sin(amplitude_deg) clip((x / 20, y / 27), -1, 1).
+
+    ``state`` is the per-env Lorenz point (N, 3) float64. Each episode (``state`` None, or
+    ``episode_start``) starts from its own point on the attractor, drawn from the controller's
+    seeded generator; so, as for :class:`RandomTorque`, the draws are shared by the rows of a batch
+    in the order their episodes start. Defaults: 20 deg, 1.5 Lorenz units per second.
+    """
+
+    def __init__(self, amplitude_deg: float = 20.0, time_scale: float = 1.5, seed: int = 0,
+                 kp: float = 10.0, kd: float = 10.0, spin_damping: float = 3.0,
+                 control_dt: float = 0.025) -> None:
+        super().__init__(kp, kd, spin_damping, control_dt)
+        self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
+        self.time_scale = _finite("time_scale", time_scale, 0.0)
+        if self.time_scale <= 0.0:
+            raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        self.seed = int(seed)
+        self._rng = np.random.default_rng(self.seed)
+        # Start points: 1000 samples 0.05 Lorenz units apart, past a transient, on the attractor.
+        x = np.array([[1.0, 1.0, 20.0]])
+        for _ in range(int(_LORENZ_TRANSIENT / 0.01)):
+            x = _lorenz_rk4_batch(x, 0.01)
+        pool = np.empty((1000, 3))
+        for k in range(pool.shape[0]):
+            for _ in range(5):
+                x = _lorenz_rk4_batch(x, 0.01)
+            pool[k] = x[0]
+        self._pool = pool
+
+    def _advance(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
+        NDArray[np.float64], Any
+    ]:
+        n = obs.shape[0]
+        if state is None:
+            x = np.empty((n, 3))
+            start = np.ones(n, dtype=bool)
+        else:
+            x = np.array(state, dtype=np.float64)
+            if x.shape != (n, 3) or not np.isfinite(x).all():
+                raise ValueError(
+                    f"state must be the Lorenz points returned by the previous call, finite, shape "
+                    f"({n}, 3), got shape {np.shape(state)}"
+                )
+            start = np.zeros(n, dtype=bool)
+        if episode_start is not None:
+            es = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if es.shape not in ((n,), (1,)):
+                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+            start = start | np.broadcast_to(es, (n,))
+        if start.any():
+            x[start] = self._pool[self._rng.integers(0, self._pool.shape[0], int(start.sum()))]
+        h_target = np.clip((x[:, :2] - _LORENZ_CENTRE[:2]) / _LORENZ_SCALE[:2], -1.0, 1.0)
+        h = self.control_dt * self.time_scale / _LORENZ_SUBSTEPS
+        for _ in range(_LORENZ_SUBSTEPS):
+            x = _lorenz_rk4_batch(x, h)
+        return math.sin(math.radians(self.amplitude_deg)) * h_target, x
+
+    def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
+               obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        raise NotImplementedError("ChaoticTilt keeps its Lorenz points in state; see _advance")
+
+
+def _lorenz_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.stack([LORENZ_SIGMA * (x[:, 1] - x[:, 0]), x[:, 0] * (LORENZ_RHO - x[:, 2]) - x[:, 1],
+                     x[:, 0] * x[:, 1] - LORENZ_BETA * x[:, 2]], axis=1)
+
+
+def _lorenz_rk4_batch(x: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    k1 = _lorenz_batch(x)
+    k2 = _lorenz_batch(x + 0.5 * h * k1)
+    k3 = _lorenz_batch(x + 0.5 * h * k2)
+    k4 = _lorenz_batch(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 _FACTORIES: dict[Heuristic, type[Controller]] = {
     Heuristic.ZERO: ZeroTorque,
     Heuristic.RANDOM: RandomTorque,
@@ -388,6 +621,9 @@ _FACTORIES: dict[Heuristic, type[Controller]] = {
     Heuristic.SINUSOIDAL: SinusoidalTorque,
     Heuristic.ROTATING: RotatingTorque,
     Heuristic.CHAOTIC: ChaoticTorque,
+    Heuristic.ZIGZAG_TILT: ZigzagTilt,
+    Heuristic.SWING: SwingOscillator,
+    Heuristic.CHAOTIC_TILT: ChaoticTilt,
 }
 
 
@@ -404,6 +640,7 @@ def make_heuristic(name: Heuristic | str, **kwargs: Any) -> Controller:
 __all__ = [
     "Axis",
     "ChaosSource",
+    "ChaoticTilt",
     "ChaoticTorque",
     "Controller",
     "Frame",
@@ -413,6 +650,10 @@ __all__ = [
     "RandomTorque",
     "RotatingTorque",
     "SinusoidalTorque",
+    "SwingOscillator",
+    "TiltTracker",
     "ZeroTorque",
+    "ZigzagTilt",
     "make_heuristic",
+    "world_horizontal_velocity",
 ]
