@@ -3,7 +3,7 @@
 stable-baselines3 does not take Gymnasium vector envs; this adapter gives it one: the whole batch is
 stepped by one compiled call, and SB3's conventions are kept (auto-reset in the same step, the last
 observation of an ended episode in ``infos[i]["terminal_observation"]``, ``TimeLimit.truncated``,
-``is_success`` for the land-flat task). Needs the ``train`` extra (``pip install "kkgym[train]"``).
+``is_success``: landed flat on the land-flat task, the task's regime on a regime task). Needs the ``train`` extra (``pip install "kkgym[train]"``).
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ class FallingTorusSB3VecEnv(VecEnv):
         )
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: NDArray[np.float32] | None = None
+        self._task = self.venv.config.task.value
         self.render_mode = None
         self.env_kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
 
@@ -78,7 +79,11 @@ class FallingTorusSB3VecEnv(VecEnv):
                     if k in infos and infos["_" + k][i]:
                         v = infos[k][i]
                         d[k] = v.item() if isinstance(v, np.generic) else v
-                if "success" in d:
+                if d.get("regime"):
+                    # regime tasks: success is the classifier naming the task's regime (their
+                    # "success" is the land-flat one, always False, so training logs read 0 %)
+                    d["is_success"] = d["regime"] == self._task
+                elif "success" in d:
                     d["is_success"] = d["success"]
         return obs, rewards.astype(np.float32), dones, out
 

@@ -149,3 +149,28 @@ def test_sb3_adapter_auto_resets_with_terminal_observation_and_seeds() -> None:
 
     a, b = run(3), run(3)
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_sb3_adapter_is_success_is_the_regime_on_regime_tasks() -> None:
+    """On a regime task SB3's is_success is info["regime"] == the task's regime (not the land-flat
+    success, always False there); a zero-torque fall makes neither regime, so it is False."""
+    pytest.importorskip("stable_baselines3")
+    from kkgym.sb3 import FallingTorusSB3VecEnv
+
+    for task in ("zigzag", "helical"):
+        v = FallingTorusSB3VecEnv(num_envs=2, max_episode_steps=240, task=task, release_height=3.0,
+                                  max_episode_time=12.0, control_dt=0.05, disturbance=0.0)
+        v.seed(0)
+        v.reset()
+        seen = []
+        for _ in range(240):
+            v.step_async(np.zeros((2, 3), dtype=np.float32))
+            _, _, dones, infos = v.step_wait()
+            for i in np.flatnonzero(dones):
+                assert infos[i]["regime"] != ""
+                assert infos[i]["is_success"] is (infos[i]["regime"] == task)
+                seen.append(infos[i]["regime"])
+            if len(seen) >= 2:
+                break
+        assert len(seen) >= 2
+        assert all(r != task for r in seen)  # zero torque makes neither regime
