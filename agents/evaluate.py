@@ -58,11 +58,12 @@ README_END = "<!-- eval-table:end -->"
 #: The regime tasks' open-loop programs are the ones docs/regimes.md's spot checks found to give
 #: each regime on the bare torus (1 % T_g at 0.5 Hz about axis 1: zigzag; 0.5 % T_g turning in the
 #: world frame at 0.1 Hz: helical; Lorenz-driven at 0.05 % T_g); actions are fractions of 1 % T_g.
+#: The closed-loop inducers (zigzag_tilt, swing, chaotic_tilt) steer the tilt in the world frame.
 TASK_HEURISTICS: dict[str, tuple[str, ...]] = {
     "land_flat": ("zero", "random", "pd"),
-    "zigzag": ("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5"),
+    "zigzag": ("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5", "zigzag_tilt", "swing"),
     "helical": ("zero", "random", "rotating:amplitude=0.5,frequency_hz=0.1,frame=world"),
-    "chaotic": ("zero", "random", "chaotic:amplitude=0.05"),
+    "chaotic": ("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt"),
 }
 
 

@@ -25,7 +25,8 @@ from agents.evaluate import README_EPISODES, README_SEED, evaluate_controllers, 
 
 #: Success rate each task's pretrained policy must reach (checked by tests/agents/test_pretrained.py
 #: on a small seeded set, with some slack).
-TARGETS = {"land_flat": 0.95}
+#: The regime tasks' target is issue #6's: the task's regime in >= 90 % of the episodes.
+TARGETS = {"land_flat": 0.95, "zigzag": 0.90, "helical": 0.90, "chaotic": 0.90}
 EVAL_EPISODES = README_EPISODES
 EVAL_SEED = README_SEED
 

@@ -14,10 +14,10 @@ FallingTorus-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-# Regime tasks: ~800-step episodes (a 10 m fall at 20 Hz), rewarded densely for lateral motion of
-# the right shape and by +10 at the end when the classifier names the task's regime. Longer rollouts
-# and horizon than land-flat; the same small network.
-FallingTorusZigzag-v0: &regime
+# Regime tasks: ~800-1200-step episodes (a 10 m fall at 20 Hz), rewarded densely for lateral motion
+# of the right shape and by +10 at the end when the classifier names the task's regime. Longer
+# rollouts and horizon than land-flat; the same small network.
+FallingTorusHelical-v0: &regime
   n_envs: 64
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -33,6 +33,11 @@ FallingTorusZigzag-v0: &regime
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-FallingTorusHelical-v0: *regime
+# Zigzag: the same, for 2M steps. The periodic evaluations (32 episodes) were zigzag in 0 % up to
+# 1M steps, while PPO grew the swing; the policy at 2M steps is zigzag in 100 % of 200 held-out
+# episodes.
+FallingTorusZigzag-v0:
+  <<: *regime
+  n_timesteps: !!float 2e6
 
 FallingTorusChaotic-v0: *regime

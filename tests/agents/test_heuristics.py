@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -22,6 +23,9 @@ ALL = [
     H.RotatingTorque(0.8, 1.0),
     H.ChaoticTorque(1.0, seed=1),
     H.ChaoticTorque(1.0, seed=1, source=H.ChaosSource.LOGISTIC),
+    H.ZigzagTilt(),
+    H.SwingOscillator(),
+    H.ChaoticTilt(seed=1),
 ]
 
 
@@ -39,12 +43,15 @@ def test_predict_single_and_batch(ctrl: H.Controller) -> None:
                           deterministic=True)
     assert ab.shape == (5, 3) and ab.dtype == np.float32
     assert np.all(np.abs(ab) <= 1.0) and np.all(np.abs(a1) <= 1.0)
-    if isinstance(ctrl, H.OpenLoopTorque):
+    if isinstance(ctrl, H.ChaoticTilt):  # the state is each env's Lorenz point
+        assert sb.shape == (5, 3) and s1.shape == (1, 3)
+    elif isinstance(ctrl, (H.OpenLoopTorque, H.TiltTracker)):
         assert np.array_equal(sb, np.ones(5, dtype=np.int64))
         assert np.array_equal(s1, np.ones(1, dtype=np.int64))
     else:
         assert sb is None and s1 is None
-    if not isinstance(ctrl, H.RandomTorque):  # the batch rows are the single predictions
+    # the batch rows are the single predictions (not for the controllers that draw at random)
+    if not isinstance(ctrl, (H.RandomTorque, H.ChaoticTilt)):
         np.testing.assert_array_equal(ctrl.predict(obs[3])[0], ab[3])
 
 
@@ -207,3 +214,132 @@ def test_world_frame_rotating_torque_turns_in_the_world() -> None:
         a, state = r.predict(obs, state=state)
         phi = 2 * np.pi * 0.1 * 0.05 * k
         np.testing.assert_allclose(R @ a[0], [0.5 * np.cos(phi), 0.5 * np.sin(phi), 0.0], atol=1e-6)
+
+
+# ----- closed-loop regime inducers ---------------------------------------------------------------
+def _rotation_obs(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random orientations R (n, 3, 3), body -> world, and observations with obs[6:9] = world z and
+    obs[9:12] = world x in body coordinates (rows 3 and 1 of R), random velocity and rates."""
+    Rs = []
+    for _ in range(n):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        Rs.append(q * np.sign(np.linalg.det(q)))
+    R = np.array(Rs)
+    obs = rng.uniform(-0.5, 0.5, size=(n, 13)).astype(np.float32)
+    obs[:, 6:9] = R[:, 2, :]
+    obs[:, 9:12] = R[:, 0, :]
+    return R, obs
+
+
+def test_tilt_tracker_with_a_level_target_is_the_pd_leveler() -> None:
+    """h = 0 asks for a level torus: the law is PDLeveler's, term by term."""
+    _, obs = _rotation_obs(np.random.default_rng(1), 50)
+    pd = H.PDLeveler(kp=4.0, kd=2.0, spin_damping=1.0)
+    zz = H.ZigzagTilt(amplitude_deg=0.0, kp=4.0, kd=2.0, spin_damping=1.0)
+    np.testing.assert_allclose(zz.predict(obs)[0], pd.predict(obs)[0], atol=1e-6)
+
+
+def test_zigzag_tilt_pushes_the_axis_toward_its_world_target() -> None:
+    """The body torque, in world axes, turns s e3 toward the target: torque . (s e3 x n) > 0, and
+    the target stays in the vertical plane at the given heading with the given amplitude."""
+    rng = np.random.default_rng(2)
+    R, obs = _rotation_obs(rng, 200)
+    c = H.ZigzagTilt(amplitude_deg=20.0, frequency_hz=0.25, heading_deg=30.0, kp=1.0, kd=0.0,
+                     spin_damping=0.0, control_dt=0.1)
+    steps = np.full(200, 7)  # t = 0.7 s
+    h = c.target(steps, np.zeros(200, dtype=bool), obs)
+    m = math.sin(math.radians(20.0)) * math.sin(2 * math.pi * 0.25 * 0.7)
+    np.testing.assert_allclose(h, np.tile([m * math.cos(math.pi / 6), m * math.sin(math.pi / 6)],
+                                          (200, 1)), atol=1e-12)
+    a, state = c.predict(obs, state=steps, episode_start=None)
+    assert np.array_equal(state, steps + 1)
+    n = np.concatenate([h, np.sqrt(1 - (h * h).sum(1, keepdims=True))], axis=1)  # world
+    e3 = R[:, :, 2] * np.sign(R[:, 2, 2])[:, None]  # s e3 in the world
+    torque_world = np.einsum("nij,nj->ni", R, a.astype(np.float64))
+    want = np.cross(e3, n)
+    big = np.linalg.norm(want, axis=1) > 0.05
+    assert (np.einsum("ni,ni->n", torque_world, want)[big] > 0).all()
+
+
+def test_swing_oscillator_opposes_the_world_velocity_and_is_time_free() -> None:
+    rng = np.random.default_rng(3)
+    R, obs = _rotation_obs(rng, 100)
+    c = H.SwingOscillator(amplitude_deg=15.0, v0=0.01, heading_deg=90.0)
+    h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
+    v_world = 0.25 * np.einsum("nij,nj->ni", R, obs[:, 0:3].astype(np.float64))
+    np.testing.assert_allclose(H.world_horizontal_velocity(obs) * 0.25, v_world[:, :2], atol=1e-6)
+    assert np.allclose(h[:, 0], 0.0, atol=1e-12)  # world y only
+    assert np.all(np.sign(h[:, 1]) == -np.sign(v_world[:, 1]))
+    assert np.abs(h).max() <= math.sin(math.radians(15.0)) + 1e-12
+    a1 = c.predict(obs, state=np.zeros(100, dtype=np.int64))[0]
+    a2 = c.predict(obs, state=np.full(100, 500))[0]
+    np.testing.assert_array_equal(a1, a2)  # the clock does not enter
+
+
+def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
+    obs = np.zeros((2, 13), dtype=np.float32)
+    obs[:, 8] = 1.0  # level, world x = body x
+    obs[:, 9] = 1.0
+
+    def targets(seed: int, n: int = 1200, restart: int | None = None) -> np.ndarray:
+        c = H.ChaoticTilt(amplitude_deg=20.0, time_scale=1.5, seed=seed, control_dt=0.05)
+        state, out = None, []
+        for k in range(n):
+            start = np.array([k == restart, False]) if restart is not None else None
+            h, state = c._advance(obs, state, start)
+            out.append(h)
+        return np.stack(out)
+
+    a = targets(0)
+    assert np.abs(a).max() <= math.sin(math.radians(20.0)) + 1e-12
+    assert a[:, 0].std(axis=0).min() > 0.05
+    assert not np.allclose(a[:, 0], a[:, 1])  # each env its own start point
+    for p in range(1, 400):  # no period within the episode
+        assert not np.allclose(a[p:, 0], a[:-p, 0], atol=1e-3)
+    np.testing.assert_array_equal(a, targets(0))
+    assert not np.allclose(a, targets(1))
+    b = targets(0, n=300, restart=100)
+    np.testing.assert_array_equal(b[:, 1], a[:300, 1])  # env 1 carries on
+    assert not np.allclose(b[100:, 0], a[100:300, 0])  # env 0 restarted from a new point
+    with pytest.raises(ValueError, match="state"):
+        H.ChaoticTilt().predict(obs, state=np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize(("make", "message"), [
+    (lambda: H.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
+    (lambda: H.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
+    (lambda: H.ZigzagTilt(control_dt=0.0), "control_dt"),
+    (lambda: H.SwingOscillator(v0=0.0), "v0"),
+    (lambda: H.SwingOscillator(kp=float("nan")), "kp"),
+    (lambda: H.ChaoticTilt(time_scale=0.0), "time_scale"),
+    (lambda: H.ChaoticTilt(seed=1.5), "seed"),
+])
+def test_closed_loop_inducers_reject_bad_arguments(make, message: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+#: The regime targets of issue #6 on a small seeded set (16 held-out episodes each, seeds 20000+):
+#: the inducer reaches its regime in >= 90 % (15 of 16), zero torque in <= 10 % (at most 1).
+REGIME_CASES = [
+    ("FallingTorusZigzag-v0", "zigzag_tilt", "zigzag"),
+    ("FallingTorusZigzag-v0", "swing", "zigzag"),
+    ("FallingTorusChaotic-v0", "chaotic_tilt", "chaotic"),
+]
+
+
+@pytest.mark.parametrize(("env_id", "spec", "regime"), REGIME_CASES,
+                         ids=[f"{c[1]}-{c[2]}" for c in REGIME_CASES])
+def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: str) -> None:
+    from agents.evaluate import make_controller, run_episodes
+
+    eps = run_episodes(make_controller(spec, env_id), env_id, 16, seed=20_000)
+    assert sum(e.regime == regime for e in eps) >= 15, [e.regime for e in eps]
+
+
+@pytest.mark.parametrize("env_id", ["FallingTorusZigzag-v0", "FallingTorusChaotic-v0"])
+def test_zero_torque_rarely_gives_the_regime(env_id: str) -> None:
+    from agents.evaluate import run_episodes, target_regime
+
+    eps = run_episodes(H.ZeroTorque(), env_id, 16, seed=20_000)
+    assert sum(e.regime == target_regime(env_id) for e in eps) <= 1, [e.regime for e in eps]
