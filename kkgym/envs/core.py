@@ -44,7 +44,7 @@ N_CFG = 17
 W_OU = 0  # disturbance torque now, 3 columns, N m
 W_UH = 3  # previous world horizontal velocity (2), for the regime rewards
 W_TURN = 5  # accumulated turning of the horizontal velocity, rad
-W_TURN_EMA = 6  # running mean of the turning rate over ~5 s, rad/s (chaotic)
+W_TURN_EMA = 6  # chaotic: length of the lateral swing since the last reversal, m
 W_AXIS = 7  # running principal direction of the lateral velocity (2)
 W_VMEAN = 9  # running mean of the world horizontal velocity over MEAN_S (2), m/s
 N_WORK = 11
@@ -329,13 +329,45 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
         across = (-fx * ey + fy * ex) / vref
         drift = math.sqrt(mx * mx + my * my) / vref
         return wl * (min(abs(along), 1.0) - min(abs(across), 1.0) - 0.5 * min(drift, 1.0))
-    # CHAOTIC: sideways fluctuation without a persistent turning sense (that would be a helix): the
-    # fluctuation's size times 1 - |running mean turning rate| / (0.5 rad/s). Whether the path is
-    # aperiodic is the classifier's call, paid as the regime bonus at the end.
-    a = dt / CHAOS_EMA_S
-    work[i, W_TURN_EMA] = (1.0 - a) * work[i, W_TURN_EMA] + a * dphi / dt
-    f = math.sqrt(fx * fx + fy * fy) / vref
-    return wl * min(f, 1.0) * (1.0 - min(1.0, abs(work[i, W_TURN_EMA]) / 0.5))
+    # CHAOTIC: irregular reversals of sizeable sideways swings. A reversal is the fluctuation
+    # pointing more than 90 degrees away from its direction at the previous reversal. Each one pays
+    # max(0, |T - T_prev| - 2 dt) / (T + T_prev), T and T_prev the last two intervals between
+    # reversals less two control steps of sampling jitter, times min(1, (s / 25 mm)^2), s the
+    # integral of |fluctuation| since the previous reversal (the length of the swing; 25 mm is half
+    # the default torus's diameter). A periodic swing, planar or circular, reverses at equal
+    # intervals and earns about nothing, however large; small swings, noise included, earn
+    # little. Earlier versions were gamed by PPO: paying the size of the fluctuation (slow loops
+    # earned more than chaos), irregular reversals of any size (1.5 Hz jitter of 0.05 D), and
+    # counting reversals only above a speed threshold (0.65 Hz circles hovering at the threshold,
+    # whose skipped reversals looked irregular). Whether the path is aperiodic is the classifier's
+    # call, paid as the regime bonus at the end. The slots of the other tasks are reused: W_AXIS =
+    # direction of the fluctuation at the last reversal (rad), W_AXIS + 1 = time since it (s),
+    # W_TURN = the interval before it (s), 0 until a direction is set and -1 until a first interval
+    # is complete, W_TURN_EMA = the swing length s since the last reversal (m).
+    fn = math.sqrt(fx * fx + fy * fy)
+    work[i, W_AXIS + 1] += dt
+    work[i, W_TURN_EMA] += fn * dt
+    if fn <= 0.0:
+        return 0.0
+    if work[i, W_TURN] == 0.0:
+        work[i, W_AXIS] = math.atan2(fy, fx)
+        work[i, W_AXIS + 1] = 0.0
+        work[i, W_TURN] = -1.0
+        work[i, W_TURN_EMA] = 0.0
+        return 0.0
+    if fx * math.cos(work[i, W_AXIS]) + fy * math.sin(work[i, W_AXIS]) >= 0.0:
+        return 0.0
+    interval = work[i, W_AXIS + 1]
+    previous = work[i, W_TURN]
+    swing = work[i, W_TURN_EMA] / 0.025
+    work[i, W_AXIS] = math.atan2(fy, fx)
+    work[i, W_AXIS + 1] = 0.0
+    work[i, W_TURN] = interval
+    work[i, W_TURN_EMA] = 0.0
+    if previous <= 0.0:
+        return 0.0
+    irregular = max(0.0, abs(interval - previous) - 2.0 * dt) / (interval + previous)
+    return wl * irregular * min(1.0, swing * swing) / dt
 
 
 @_jit

@@ -19,12 +19,23 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
 - HELICAL: w_lateral * s * dphi/dt * min(|v_h|, 1), dphi the turning of v_h over the step and s the
   sense of the accumulated turning: steady turning one way while moving sideways.
 - ZIGZAG: with f = v_h - <v_h>_4s the fluctuation about a 4 s running mean,
-  w_lateral * (min(|f_along|, 1) - min(|f_across|, 1) - 0.5 min(|<v_h>|, 1)) along / across a running
-  principal axis of f: back-and-forth motion on one line, without drift. A steady glide earns
-  nothing (its fluctuation is zero), which an earlier version that rewarded |v_along| did not
-  ensure: PPO learned to glide instead of zigzag.
-- CHAOTIC: w_lateral * min(|f|, 1) * (1 - min(1, |<dphi/dt>_5s| / 0.5 rad/s)): sideways fluctuation
-  with no persistent turning sense (a persistent one is a helix).
+  w_lateral * (min(|f_along|, 1) - min(|f_across|, 1) - 0.5 min(|<v_h>|, 1)) along / across a
+  running principal axis of f (averaged over 30 s): back-and-forth motion on one line, without
+  drift. A steady glide earns nothing (its fluctuation is zero), which an earlier version that
+  rewarded |v_along| did not ensure: PPO learned to glide instead of zigzag. With the axis averaged
+  over 2.5 s, it turned with an elliptic swing and paid it as planar: PPO learned ellipses that the
+  classifier called undetermined.
+- CHAOTIC: irregular reversals of sizeable swings of f (same 4 s mean). A reversal is f pointing
+  more than 90 degrees away from its direction at the previous reversal; each pays
+  w_lateral * max(0, |T - T'| - 2 dt) / (T + T') * min(1, (s / 25 mm)^2), with T, T' the last two
+  intervals between reversals (less two control steps of sampling jitter) and s the length of the
+  swing, the integral of |f| since the previous reversal (25 mm is half the default diameter). A
+  periodic swing, planar or circular, reverses at equal intervals and earns about nothing; small
+  swings, noise included, earn little. Earlier versions were gamed by PPO: paying the size of f
+  with no persistent turning (slow loops earned more than the Lorenz-driven inducer), irregular
+  reversals of any size (1.5 Hz jitter of 0.05 D), and reversals counted only above a speed
+  threshold (small circles hovering at the threshold). No dense term can certify chaos; that is
+  the classifier's bonus.
 - ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
   after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
   the dense terms only point toward it.

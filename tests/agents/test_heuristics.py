@@ -343,3 +343,56 @@ def test_zero_torque_rarely_gives_the_regime(env_id: str) -> None:
 
     eps = run_episodes(H.ZeroTorque(), env_id, 16, seed=20_000)
     assert sum(e.regime == target_regime(env_id) for e in eps) <= 1, [e.regime for e in eps]
+
+
+class _SteadyGlide(H.TiltTracker):
+    """A steady oblique glide: the axis held 10 degrees from the vertical toward world x."""
+
+    def target(self, steps, start, obs):  # type: ignore[no-untyped-def]
+        return np.tile([math.sin(math.radians(10.0)), 0.0], (steps.shape[0], 1))
+
+
+def _returns(ctrl: H.Controller, env_id: str, n: int = 6, seed: int = 20_000) -> tuple[float, float]:
+    """Mean episode return and mean return without the end-of-episode regime bonus, on n episodes."""
+    venv = gym.make_vec(env_id, num_envs=n)
+    obs, _ = venv.reset(seed=[seed + k for k in range(n)])
+    alive = np.ones(n, dtype=bool)
+    total, bonus = np.zeros(n), np.zeros(n)
+    state, start = None, np.ones(n, dtype=bool)
+    while alive.any():
+        a, state = ctrl.predict(obs, state=state, episode_start=start)
+        start = np.zeros(n, dtype=bool)
+        obs, r, term, trunc, info = venv.step(a)
+        total += np.where(alive, r, 0.0)
+        bonus += np.where(alive, info["reward_regime"], 0.0)
+        alive &= ~(term | trunc)
+    venv.close()
+    return float(total.mean()), float((total - bonus).mean())
+
+
+def _others(control_dt: float) -> dict[str, H.Controller]:
+    return {
+        "zero": H.ZeroTorque(),
+        "steady glide": _SteadyGlide(control_dt=control_dt),
+        "zigzag_tilt": H.ZigzagTilt(control_dt=control_dt),
+        "swing": H.SwingOscillator(control_dt=control_dt),
+        "chaotic_tilt": H.ChaoticTilt(control_dt=control_dt),
+        "helical (rotating, world)": H.RotatingTorque(0.5, 0.1, control_dt, H.Frame.WORLD),
+        "body sinusoid": H.SinusoidalTorque(1.0, 0.5, control_dt=control_dt),
+    }
+
+
+@pytest.mark.parametrize(("env_id", "own"), [
+    ("FallingTorusZigzag-v0", "zigzag_tilt"),
+    ("FallingTorusChaotic-v0", "chaotic_tilt"),
+])
+def test_regime_reward_ranks_the_inducer_first(env_id: str, own: str) -> None:
+    """Both the return and its dense part alone (without the classifier's bonus) rank the task's
+    inducer above zero torque, a steady glide, the other regimes' inducers and the open-loop
+    body-frame sinusoid; the dense part by a margin of 2 over zero torque and the glide."""
+    dt = gym.make(env_id).unwrapped.config.control_dt
+    res = {name: _returns(c, env_id) for name, c in _others(dt).items()}
+    summary = {k: (round(v[0], 2), round(v[1], 2)) for k, v in res.items()}
+    assert max(res, key=lambda k: res[k][0]) == own, summary  # the return, bonus included
+    assert all(res[own][1] > res[k][1] for k in res if k != own), summary  # the dense part alone
+    assert res[own][1] > res["zero"][1] + 2.0 and res[own][1] > res["steady glide"][1] + 2.0, summary
