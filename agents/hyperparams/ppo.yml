@@ -33,11 +33,12 @@ FallingTorusHelical-v0: &regime
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-# Zigzag: the same, for 2M steps. The periodic evaluations (32 episodes) were zigzag in 0 % up to
-# 1M steps, while PPO grew the swing; the policy at 2M steps is zigzag in 100 % of 200 held-out
-# episodes.
+# Zigzag: the same, for 4M steps. At 2M steps seed 0 was zigzag in 100 % of 200 held-out
+# episodes but seed 1 in 17 % (80 % helical: an elliptic swing whose plane turned with a spin of
+# -0.7 rad/s); at 4M both pass (100 % and 99 %). Periodic evaluations of seed 1 still swing
+# between 44 % and 100 % after 2.5M steps.
 FallingTorusZigzag-v0:
   <<: *regime
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 4e6
 
 FallingTorusChaotic-v0: *regime

@@ -16,13 +16,28 @@ from agents import evaluate as E
 from agents.common import PRETRAINED_DIR, Algo, SB3Controller
 
 MANIFEST = E.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
-#: On 30 seeded episodes, with slack below the 95 % target of the land-flat task. The regime tasks
-#: have no target of their own; the helical bar guards the 100 % the published policy measured.
-SMALL_SET_TARGET = {"land_flat": 0.90, "helical": 0.80}
+#: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
+#: regime in 90 % for the regime tasks (issue #6). Every published regime policy has a bar here.
+SMALL_SET_TARGET = {"land_flat": 0.90, "zigzag": 0.80, "helical": 0.80, "chaotic": 0.80}
 
 
 def test_there_is_a_land_flat_ppo() -> None:
     assert any(p["env_id"] == "FallingTorus-v0" and p["algo"] == "ppo" for p in MANIFEST)
+
+
+def test_published_regime_policies_met_the_target_on_200_episodes() -> None:
+    """The manifest's own figures (200 held-out episodes, recorded by agents.publish) reach the
+    issue's 90 %, and zero torque, run here on the same first 30 seeds, reaches the regime in at
+    most 10 %."""
+    regime = [p for p in MANIFEST if p["task"] != "land_flat"]
+    assert {p["task"] for p in regime} >= {"helical", "zigzag"}
+    for p in regime:
+        assert p["eval"]["episodes"] == 200 and p["eval"]["success_rate"] >= 0.90, p["name"]
+        if p["env_id"] in gym.registry:
+            from agents.heuristics import ZeroTorque
+
+            eps = E.run_episodes(ZeroTorque(), p["env_id"], 30, seed=E.README_SEED)
+            assert sum(e.success for e in eps) <= 3, p["name"]
 
 
 @pytest.mark.parametrize("entry", MANIFEST, ids=lambda p: p["name"])
