@@ -3,7 +3,8 @@
 stable-baselines3 does not take Gymnasium vector envs; this adapter gives it one: the whole batch is
 stepped by one compiled call, and SB3's conventions are kept (auto-reset in the same step, the last
 observation of an ended episode in ``infos[i]["terminal_observation"]``, ``TimeLimit.truncated``,
-``is_success``: landed flat on the land-flat task, the task's regime on a regime task). Needs the ``train`` extra (``pip install "kkgym[train]"``).
+``is_success``: landed flat on the land-flat task, the task's regime on a regime task). Needs the
+``train`` extra (``pip install "kkgym[train]"``).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class FallingTorusSB3VecEnv(VecEnv):
         )
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: NDArray[np.float32] | None = None
-        self._task = self.venv.config.task.value
+        self._task = str(getattr(self.venv.config.task, "value", self.venv.config.task))
         self.render_mode = None
         self.env_kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
 
