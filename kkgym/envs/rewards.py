@@ -34,8 +34,10 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   swings, noise included, earn little. Earlier versions were gamed by PPO: paying the size of f
   with no persistent turning (slow loops earned more than the Lorenz-driven inducer), irregular
   reversals of any size (1.5 Hz jitter of 0.05 D), and reversals counted only above a speed
-  threshold (small circles hovering at the threshold). No dense term can certify chaos; that is
-  the classifier's bonus.
+  threshold (small circles hovering at the threshold). This one is gamed too: loops with a varying
+  turning rate (quasi-periodic, classified helical) have uneven reversal intervals and earned PPO
+  more than the Lorenz-driven inducer. An interval statistic cannot certify chaos; that is the
+  classifier's bonus.
 - ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
   after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
   the dense terms only point toward it.
