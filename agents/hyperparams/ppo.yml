@@ -14,10 +14,10 @@ FallingTorus-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-# Regime tasks: ~800-step episodes (a 10 m fall at 20 Hz), rewarded densely for lateral motion of
-# the right shape and by +10 at the end when the classifier names the task's regime. Longer rollouts
-# and horizon than land-flat; the same small network.
-FallingTorusZigzag-v0: &regime
+# Regime tasks: ~800-1200-step episodes (a 10 m fall at 20 Hz), rewarded densely for lateral motion
+# of the right shape and by +10 at the end when the classifier names the task's regime. Longer
+# rollouts and horizon than land-flat; the same small network.
+FallingTorusHelical-v0: &regime
   n_envs: 64
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -33,6 +33,12 @@ FallingTorusZigzag-v0: &regime
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-FallingTorusHelical-v0: *regime
+# Zigzag: the same, for 4M steps. At 2M steps seed 0 was zigzag in 100 % of 200 held-out
+# episodes but seed 1 in 17 % (80 % helical: an elliptic swing whose plane turned with a spin of
+# -0.7 rad/s); at 4M both pass (100 % and 99 %). Periodic evaluations of seed 1 still swing
+# between 44 % and 100 % after 2.5M steps.
+FallingTorusZigzag-v0:
+  <<: *regime
+  n_timesteps: !!float 4e6
 
 FallingTorusChaotic-v0: *regime
