@@ -116,8 +116,9 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     ## Vectorized environment
 
     ``gym.make_vec("FallingTorus-v0", num_envs=N)`` gives :class:`kkgym.envs.FallingTorusVectorEnv`:
-    one compiled call steps the whole batch (both cores for N ≥ 64), with the same numbers as N
-    single envs seeded seed, seed + 1, ...
+    one compiled call steps the whole batch, eight rows at a time through the vectorised kernel (and
+    on all cores from N ≥ 64 when timing shows that threads pay), with the same numbers as N single
+    envs seeded seed, seed + 1, ...
 
     ## Version History
 
