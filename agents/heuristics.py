@@ -90,6 +90,17 @@ def _as_batch(observation: Any) -> tuple[NDArray[np.float32], bool]:
     raise ValueError(f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}")
 
 
+def _with_episode_starts(start: NDArray[np.bool_], episode_start: Any) -> NDArray[np.bool_]:
+    """The rows restarting now: ``start`` or SB3's ``episode_start`` ((N,) or (1,) bools, or None)."""
+    if episode_start is None:
+        return start
+    n = start.shape[0]
+    es = np.asarray(episode_start, dtype=bool).reshape(-1)
+    if es.shape not in ((n,), (1,)):
+        raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+    return start | np.broadcast_to(es, (n,))
+
+
 def _finite(name: str, value: Any, low: float = -math.inf, high: float = math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -447,10 +458,7 @@ class TiltTracker(Controller):
                 )
             start = np.zeros(n, dtype=bool)
         if episode_start is not None:
-            es = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if es.shape not in ((n,), (1,)):
-                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
-            start = start | np.broadcast_to(es, (n,))
+            start = _with_episode_starts(start, episode_start)
             steps = np.where(start, 0, steps)
         return steps, start
 
@@ -583,11 +591,7 @@ class ChaoticTilt(TiltTracker):
                     f"({n}, 3), got shape {np.shape(state)}"
                 )
             start = np.zeros(n, dtype=bool)
-        if episode_start is not None:
-            es = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if es.shape not in ((n,), (1,)):
-                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
-            start = start | np.broadcast_to(es, (n,))
+        start = _with_episode_starts(start, episode_start)
         if start.any():
             x[start] = self._pool[self._rng.integers(0, self._pool.shape[0], int(start.sum()))]
         h_target = np.clip((x[:, :2] - _LORENZ_CENTRE[:2]) / _LORENZ_SCALE[:2], -1.0, 1.0)
