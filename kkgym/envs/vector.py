@@ -181,10 +181,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             # during the batch step by marking them not FLYING.
             e.buf[restart, K.B_STATUS] = K.LANDED
         e.step(a32)
+        if some_restart:  # before the outcome, so that these rows' infos are their new episode's
+            self._autoreset(np.flatnonzero(restart))
         out = self._outcome(restart)
         terminated, truncated, numerical, landed, success, rewards, info_block, ended = out
-        if some_restart:
-            self._autoreset(np.flatnonzero(restart))
         if self._record:
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())

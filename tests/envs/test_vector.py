@@ -31,17 +31,20 @@ def test_rows_equal_single_envs_seeded_seed_plus_i_across_autoresets(n: int) -> 
     ends = 0
     for _ in range(400):
         a = rng.uniform(-1.2, 1.2, (n, 3)).astype(np.float32)
-        o, r, te, tr, _info = venv.step(a)
+        o, r, te, tr, info = venv.step(a)
         for i, e in enumerate(singles):
             if done[i]:  # NEXT_STEP: the vector env resets this row now
-                so, _ = e.reset()
+                so, sinfo = e.reset()
                 sr, ste, strn = 0.0, False, False
                 done[i] = False
             else:
-                so, sr, ste, strn, _ = e.step(a[i])
+                so, sr, ste, strn, sinfo = e.step(a[i])
                 done[i] = ste or strn
                 ends += done[i]
             assert np.array_equal(so, o[i]) and sr == r[i] and ste == te[i] and strn == tr[i]
+            # The per-step infos too, the reset step's included (they describe the new episode).
+            for key in ("tilt_deg", "height", "clearance", "time", "reward_tilt", "reward_terminal"):
+                assert info[key][i] == sinfo[key], (key, info[key][i], sinfo[key])
     assert ends >= n  # the comparison crossed episode boundaries
 
 
