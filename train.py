@@ -73,6 +73,8 @@ class Args:
     """how many of the latest checkpoints to keep"""
     save_replay_buffer: bool = True
     """off-policy algorithms: put the replay buffer in checkpoints, so a resumed run keeps it"""
+    init_from: str | None = None
+    """start a new run from this model.zip's policy weights and observation statistics"""
     resume: str | None = None
     """continue the run in this folder from its latest checkpoint, to the total_timesteps in its args.json"""
     progress_bar: bool = True
@@ -135,6 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
             kw["type"] = str
         if f.name == "resume":
             kw["metavar"] = "RUN_DIR"
+        elif f.name == "init_from":
+            kw["metavar"] = "MODEL_ZIP"
         parser.add_argument(flag, **kw)
     return parser
 
@@ -433,6 +437,30 @@ def _status(run_dir: Path, state: str, **kw: Any) -> None:
     atomic_write_json(run_dir / "status.json", {"state": state, "pid": os.getpid(), **kw})
 
 
+def _init_from(model: Any, vecnorm: Any, path: Path, algo: Any, common: Any) -> None:
+    """Copy the policy weights of the model at ``path`` into ``model``, and the observation
+    statistics of the VecNormalize file beside it (``<stem>.vecnormalize.pkl`` or
+    ``vecnormalize.pkl``) into ``vecnorm``. The reward statistics are not copied: the source may
+    have been trained on another task, whose returns have another scale."""
+    if not path.is_file():
+        raise TrainError(f"--init-from: no such model file {path}")
+    try:
+        src = common.load_sb3_model(algo, path)
+        model.policy.load_state_dict(src.policy.state_dict())
+    except Exception as err:
+        raise TrainError(f"--init-from: cannot load {path} into this model: {err!r}") from None
+    if vecnorm is None:
+        return
+    import pickle
+
+    for stats in (path.with_name(path.stem + ".vecnormalize.pkl"), path.with_name("vecnormalize.pkl")):
+        if stats.is_file():
+            with stats.open("rb") as fh:
+                vecnorm.obs_rms = pickle.load(fh).obs_rms
+            return
+    raise TrainError(f"--init-from: no VecNormalize statistics beside {path}")
+
+
 def main(argv: Sequence[str] | None = None) -> RunResult:
     """Train (or resume) as the command line says; return where everything went."""
     cli, given = parse_args(argv)
@@ -515,6 +543,8 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
             kwargs["action_noise"] = common.make_action_noise(hp.action_noise)
         model = algo.sb3_class()(hp.policy, train_env, seed=seed, device="cpu", verbose=args.verbose,
                                  tensorboard_log=tb, **kwargs)
+        if args.init_from:
+            _init_from(model, vecnorm, Path(args.init_from), algo, common)
     else:
         try:
             model = common.load_sb3_model(algo, ckpt.model, env=train_env, seed=seed,

@@ -62,6 +62,8 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         "eval": {k: (None if isinstance(v, float) and math.isnan(v) else v)
                  for k, v in s.items() if k not in ("controller", "task")},
     }
+    if args["args"].get("init_from"):  # started from another policy (train.py --init-from)
+        entry["init_from"] = args["args"]["init_from"]
     manifest_path = dest / "manifest.json"
     manifest = read_json(manifest_path, "manifest") if manifest_path.is_file() else {
         "policies": []}

@@ -202,3 +202,21 @@ def test_sigint_writes_a_checkpoint_that_resumes(tmp_path: Path) -> None:
     r = train.main(["--resume", str(run_dir), "--no-progress-bar"])
     assert not r.interrupted and r.num_timesteps >= 30_000 and r.total_timesteps == 30_000
     assert (run_dir / "model.zip").is_file()
+
+
+def test_init_from_starts_from_the_given_policy(tmp_path: Path) -> None:
+    """--init-from copies the policy weights and the observation statistics; with a zero learning
+    rate the new run's policy stays that of the source."""
+    import torch
+
+    src = _run(tmp_path, "ppo", "src", "--no-tensorboard")
+    r = _run(tmp_path, "ppo", "dst", "--no-tensorboard", "--init-from", str(src.run_dir / "model.zip"),
+             learning_rate=0.0)
+    a = common.Algo("ppo").sb3_class().load(src.run_dir / "model.zip", device="cpu")
+    b = common.Algo("ppo").sb3_class().load(r.run_dir / "model.zip", device="cpu")
+    sa, sb = a.policy.state_dict(), b.policy.state_dict()
+    assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert json.loads((r.run_dir / "args.json").read_text())["args"]["init_from"].endswith(
+        "model.zip")
+    with pytest.raises(train.TrainError, match="init-from"):
+        _run(tmp_path, "ppo", "bad", "--no-tensorboard", "--init-from", str(tmp_path / "none.zip"))
