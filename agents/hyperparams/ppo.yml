@@ -41,4 +41,8 @@ FallingTorusZigzag-v0:
   <<: *regime
   n_timesteps: !!float 4e6
 
+# Chaotic: the same 1M steps, but the published policy does not start from scratch: from scratch
+# PPO games the dense term (helical loops, <= 14.5 % chaotic). It is trained with
+#   train.py --env FallingTorusChaotic-v0 --init-from agents/pretrained/init/ppo-zigzag-variant.zip
+# a policy that already makes chaotic paths (see docs/baselines.md, "Chaotic: fine-tuned").
 FallingTorusChaotic-v0: *regime

@@ -37,7 +37,12 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   threshold (small circles hovering at the threshold). This one is gamed too: loops with a varying
   turning rate (quasi-periodic, classified helical) have uneven reversal intervals and earned PPO
   more than the Lorenz-driven inducer. An interval statistic cannot certify chaos; that is the
-  classifier's bonus.
+  classifier's bonus. The published chaotic PPO policy therefore does not come from this reward
+  alone: it is fine-tuned with it (1M steps) from a policy that already made chaotic paths
+  (``train.py --init-from``, see docs/baselines.md). The fine-tuning keeps the chaos (100 % on the
+  held-out episodes for seeds 0 and 1) while its dense return falls, so this term is not what
+  holds the policy there; the terminal bonus, discounted by 0.995^1200 ~ 0.003 from the start of
+  an episode, is weak too.
 - ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
   after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
   the dense terms only point toward it.

@@ -30,7 +30,7 @@ def test_published_regime_policies_met_the_target_on_200_episodes() -> None:
     issue's 90 %, and zero torque, run here on the same first 30 seeds, reaches the regime in at
     most 10 %."""
     regime = [p for p in MANIFEST if p["task"] != "land_flat"]
-    assert {p["task"] for p in regime} >= {"helical", "zigzag"}
+    assert {p["task"] for p in regime} >= {"helical", "zigzag", "chaotic"}
     for p in regime:
         assert p["eval"]["episodes"] == 200 and p["eval"]["success_rate"] >= 0.90, p["name"]
         if p["env_id"] in gym.registry:
