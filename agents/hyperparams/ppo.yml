@@ -44,5 +44,6 @@ FallingTorusZigzag-v0:
 # Chaotic: the same 1M steps, but the published policy does not start from scratch: from scratch
 # PPO games the dense term (helical loops, <= 14.5 % chaotic). It is trained with
 #   train.py --env FallingTorusChaotic-v0 --init-from agents/pretrained/init/ppo-zigzag-variant.zip
-# a policy that already makes chaotic paths (see docs/baselines.md, "Chaotic: fine-tuned").
+# a policy that already makes chaotic paths (see docs/baselines.md, "Chaotic: fine-tuned"). Keep
+# the 1M: fine-tuned to 3M steps it drifts back to helical loops (42.5 % chaotic).
 FallingTorusChaotic-v0: *regime

@@ -40,9 +40,9 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   classifier's bonus. The published chaotic PPO policy therefore does not come from this reward
   alone: it is fine-tuned with it (1M steps) from a policy that already made chaotic paths
   (``train.py --init-from``, see docs/baselines.md). The fine-tuning keeps the chaos (100 % on the
-  held-out episodes for seeds 0 and 1) while its dense return falls, so this term is not what
-  holds the policy there; the terminal bonus, discounted by 0.995^1200 ~ 0.003 from the start of
-  an episode, is weak too.
+  held-out episodes for seeds 0 and 1) while its dense return falls, and continued to 3M steps it
+  drifts back to helical loops (42.5 % chaotic), so this term pulls away from chaos; the
+  terminal bonus, discounted by 0.995^1200 ~ 0.003 from the start of an episode, is weak too.
 - ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
   after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
   the dense terms only point toward it.
