@@ -100,8 +100,9 @@ def _splitmix(x: np.uint64) -> np.uint64:
 
 @_jit
 def _uniform(key: np.uint64, ctr: np.uint64) -> float:
-    """A uniform in (0, 1) from (key, counter): 53 random bits, never exactly 0."""
-    z = _splitmix(key ^ _splitmix(ctr))
+    """A uniform in (0, 1) from (key, counter): output ctr of SplitMix64 seeded with key (one
+    mixing of key + (ctr + 1) x golden gamma), 53 random bits, never exactly 0."""
+    z = _splitmix(key + ctr * _GOLDEN)
     return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
@@ -115,15 +116,19 @@ def normal(key: np.uint64, ctr: np.uint64) -> float:
 
 
 @_jit
-def normal_pair(key: np.uint64, ctr: np.uint64) -> tuple[float, float]:
-    """Two independent standard normals (both halves of Box-Muller) from the same two uniforms as
-    :func:`normal` at ctr."""
-    c2 = ctr * np.uint64(2)
-    u1 = _uniform(key, c2)
-    u2 = _uniform(key, c2 + np.uint64(1))
-    r = math.sqrt(-2.0 * math.log(u1))
-    a = 2.0 * math.pi * u2
-    return r * math.cos(a), r * math.sin(a)
+def normal_pair(key: np.uint64, ctr: np.uint64) -> tuple[float, float, np.uint64]:
+    """Two independent standard normals by Marsaglia's polar method (no trigonometry), drawing
+    pairs of uniforms at counters 2c, 2c + 1 for c = ctr, ctr + 1, ... until one falls inside the
+    unit disc (78.5 % of tries). Returns the normals and the next unused c."""
+    c = ctr
+    while True:
+        x = 2.0 * _uniform(key, c * np.uint64(2)) - 1.0
+        y = 2.0 * _uniform(key, c * np.uint64(2) + np.uint64(1)) - 1.0
+        c += np.uint64(1)
+        r2 = x * x + y * y
+        if 0.0 < r2 < 1.0:
+            f = math.sqrt(-2.0 * math.log(r2) / r2)
+            return x * f, y * f, c
 
 
 @_jit
@@ -256,10 +261,10 @@ def _finish_row(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64],
     sig = cfg[i, C_OU_SIGMA]
     kick = sig * math.sqrt(1.0 - dec * dec)
     lim = NOISE_CLIP * sig
-    # Three normals from two Box-Muller pairs (the fourth is not used).
-    z0, z1 = normal_pair(rng[i, 0], rng[i, 1])
-    z2, _ = normal_pair(rng[i, 0], rng[i, 1] + np.uint64(1))
-    rng[i, 1] += np.uint64(2)
+    # Three normals from two polar-method pairs (the fourth is not used).
+    z0, z1, c = normal_pair(rng[i, 0], rng[i, 1])
+    z2, _, c = normal_pair(rng[i, 0], c)
+    rng[i, 1] = c
     work[i, W_OU] = _clip(work[i, W_OU] * dec + kick * z0, lim)
     work[i, W_OU + 1] = _clip(work[i, W_OU + 1] * dec + kick * z1, lim)
     work[i, W_OU + 2] = _clip(work[i, W_OU + 2] * dec + kick * z2, lim)
