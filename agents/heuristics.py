@@ -101,6 +101,14 @@ def _with_episode_starts(start: NDArray[np.bool_], episode_start: Any) -> NDArra
     return start | np.broadcast_to(es, (n,))
 
 
+def _positive(name: str, value: Any, unit: str = "") -> float:
+    """A finite number > 0 (a step, a time scale, a speed), or ValueError naming it."""
+    v = _finite(name, value, 0.0)
+    if v <= 0.0:
+        raise ValueError(f"{name} must be > 0{unit}, got {value!r}")
+    return v
+
+
 def _finite(name: str, value: Any, low: float = -math.inf, high: float = math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -208,9 +216,7 @@ class OpenLoopTorque(Controller):
     """
 
     def __init__(self, control_dt: float = 0.025) -> None:
-        self.control_dt = _finite("control_dt", control_dt, 0.0)
-        if self.control_dt <= 0.0:
-            raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
+        self.control_dt = _positive("control_dt", control_dt)
 
     def _act(self, obs: NDArray[np.float32], state: Any, episode_start: Any) -> tuple[
         NDArray[Any], Any
@@ -345,9 +351,7 @@ class ChaoticTorque(OpenLoopTorque):
         except ValueError:
             valid = ", ".join(repr(s.value) for s in ChaosSource)
             raise ValueError(f"source must be one of {valid}, got {source!r}") from None
-        self.time_scale = _finite("time_scale", time_scale, 0.0)
-        if self.time_scale <= 0.0:
-            raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
+        self.time_scale = _positive("time_scale", time_scale)
         if isinstance(hold_steps, bool) or not isinstance(hold_steps, (int, np.integer)) \
                 or hold_steps < 1:
             raise ValueError(f"hold_steps must be an integer >= 1, got {hold_steps!r}")
@@ -440,9 +444,7 @@ class TiltTracker(Controller):
         self.kp = _finite("kp", kp, 0.0)
         self.kd = _finite("kd", kd, 0.0)
         self.spin_damping = _finite("spin_damping", spin_damping, 0.0)
-        self.control_dt = _finite("control_dt", control_dt, 0.0)
-        if self.control_dt <= 0.0:
-            raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
+        self.control_dt = _positive("control_dt", control_dt)
 
     def _steps(self, n: int, state: Any, episode_start: Any) -> tuple[NDArray[np.int64],
                                                                       NDArray[np.bool_]]:
@@ -528,9 +530,7 @@ class SwingOscillator(TiltTracker):
                  control_dt: float = 0.025) -> None:
         super().__init__(kp, kd, spin_damping, control_dt)
         self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
-        self.v0 = _finite("v0", v0, 0.0)
-        if self.v0 <= 0.0:
-            raise ValueError(f"v0 must be > 0 m/s, got {v0!r}")
+        self.v0 = _positive("v0", v0, " m/s")
         self.heading_deg = _finite("heading_deg", heading_deg, -360.0, 360.0)
 
     def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
@@ -558,9 +558,7 @@ class ChaoticTilt(TiltTracker):
                  control_dt: float = 0.025) -> None:
         super().__init__(kp, kd, spin_damping, control_dt)
         self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
-        self.time_scale = _finite("time_scale", time_scale, 0.0)
-        if self.time_scale <= 0.0:
-            raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
+        self.time_scale = _positive("time_scale", time_scale)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         self.seed = int(seed)
