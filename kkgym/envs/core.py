@@ -620,20 +620,6 @@ def start_rows(rows: NDArray[np.int64], u: NDArray[np.float64], keys: NDArray[np
     return -1
 
 
-_FAST: dict[str, object] = {}
-
-
-def fast_step_batch() -> object:
-    """:func:`step_batch` without numba's type dispatch (about 1 us less per call), for the single
-    env's hot path: arguments must be C-contiguous arrays of exactly the documented dtypes."""
-    if "step" not in _FAST:
-        f64 = nb.float64[:, ::1]
-        sig = (f64, nb.float32[:, ::1], f64, nb.uint64[:, ::1], f64, nb.float32[:, ::1], f64, f64)
-        step_batch.compile(sig)
-        _FAST["step"] = step_batch.overloads[sig].entry_point  # type: ignore[attr-defined]
-    return _FAST["step"]
-
-
 class FastCall:
     """Calls one of this module's compiled functions through the entry point compiled for the
     argument types of its first call, skipping numba's dispatch, which costs about 1-2 us per array

@@ -597,9 +597,7 @@ def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     time on the vectorised block path where that is faster.
     """
     if b.shape[0] < MIN_BLOCK_ROWS:  # no block: spare the two small allocations
-        for i in range(b.shape[0]):
-            if b[i, B_STATUS] == FLYING:
-                advance_row(b, i, h, nsub, land)
+        advance_scalar(b, h, nsub, land)
         return
     advance_rows(b, flying_rows(b), h, nsub, land)
 
