@@ -83,7 +83,13 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
+#: An episode's draws: ten uniforms, three for the torus, six for the initial state, and one
+#: scaled to the 53-bit key of the in-step generator.
 _DRAWS = 10
+_U_PARAMS = slice(0, 3)
+_U_STATE = slice(3, 9)
+_U_KEY = 9
+_KEY_SCALE = 9007199254740992.0  # 2^53
 
 
 class _AutoParallel:
@@ -121,9 +127,12 @@ class _AutoParallel:
             return True
         return self.current
 
+    @property
+    def probing(self) -> bool:
+        """Whether a path still lacks its PROBE timings (the steps to time)."""
+        return self.enabled and len(self.best) < 2
+
     def record(self, mode: bool, seconds: float) -> None:
-        if not self.enabled:
-            return
         s = self.samples[mode]
         if len(s) < self.PROBE:
             s.append(seconds)
@@ -191,7 +200,8 @@ class Engine:
         only itself): three for the torus, six for the initial state, one for the 53-bit key of the
         in-step generator."""
         v = gen.random(_DRAWS)
-        return self.config.params_from_uniforms(v[:3]), v[3:9], int(v[9] * 9007199254740992.0)
+        return (self.config.params_from_uniforms(v[_U_PARAMS]), v[_U_STATE],
+                int(v[_U_KEY] * _KEY_SCALE))
 
     def reset_row(self, i: int, gen: np.random.Generator,
                   options: Mapping[str, Any] | None = None) -> None:
@@ -257,7 +267,7 @@ class Engine:
         for k, i in enumerate(rows.tolist()):
             gens[i].random(out=v[k])  # as _draw, without an allocation
         bad = int(self._start_many(  # type: ignore[call-overload]
-            rows, np.ascontiguousarray(v[:, 3:9]), (v[:, 9] * 9007199254740992.0).astype(np.uint64),
+            rows, np.ascontiguousarray(v[:, _U_STATE]), (v[:, _U_KEY] * _KEY_SCALE).astype(np.uint64),
             self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m], self._lim,
             self.buf, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
         if bad >= 0:  # EnvConfig validates the release height against the nominal torus
@@ -272,16 +282,16 @@ class Engine:
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        par = self.parallel
-        if par is None:
-            par = self._auto.choose()
-        t0 = time.perf_counter()
+        auto = self._auto
+        par = auto.choose() if self.parallel is None else self.parallel
+        timed = self.parallel is None and auto.probing  # only probe steps are timed
+        t0 = time.perf_counter() if timed else 0.0
         ok = (self._step_parallel if par else self._step_serial)(
             self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag)
         if not ok:
             raise_nonfinite(actions)
-        if self.parallel is None:
-            self._auto.record(par, time.perf_counter() - t0)
+        if timed:
+            auto.record(par, time.perf_counter() - t0)
         self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read
 
     @property
