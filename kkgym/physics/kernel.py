@@ -40,8 +40,12 @@ STEP_ANGLE = 0.25
 STEP_DECAY = 0.5
 #: Largest subdivision of one substep; beyond it the state is declared a numerical error.
 MAX_SUBDIVISION = 4096
-#: Bisection iterations to locate contact inside a step (2^-60 of a step: below float64 resolution).
-BISECTION_ITERS = 60
+#: Most iterations to locate contact inside a step (bisection alone would reach float64 resolution
+#: of the step in ~53; the Illinois iteration takes ~6-10).
+CONTACT_ITERS = 60
+#: Contact is located to this fraction of the step length (8e-15 s at the default 8.3 ms
+#: substep: the contact state is then exact to ~1e-15 in SI units).
+CONTACT_TOL = 1e-12
 
 # Integer constants for numba (IntEnum members are not compile-time constants there).
 _V1, _V2, _V3 = int(S.V1), int(S.V2), int(S.V3)
@@ -60,6 +64,11 @@ _INVM, _INV_I1, _INV_I3 = int(P.INV_M_FIXED), int(P.INV_I1), int(P.INV_I3)
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _jit_inline = nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 _jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+# Without numba's reference counting (NRT): for functions that allocate no array. With it, every
+# array a function is passed, and every array argument of an inlined helper, costs an atomic
+# increment and decrement per call; per row of the batch step that was ~25 % of its time, and the
+# threads of the parallel step contend for the same counters.
+_jit_rows = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 # The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
 # compiler needs no aliasing analysis (array-based stages were 2x slower here).
@@ -105,7 +114,7 @@ def _rk4_combine(y: Vec, h6: float, k1: Vec, k2: Vec, k3: Vec, k4: Vec) -> Vec:
     return (z0, z1, z2, z3, z4, z5, z6 * n, z7 * n, z8 * n, z9 * n, z10, z11, z12)
 
 
-@_jit
+@_jit_rows
 def added_mass_factor(t: float, p: Params) -> float:
     """gamma + 1/2 + B_U delta(t) of (1): tau fixed, or tau = t when p[TAU] < 0."""
     tau = p[_TAU]
@@ -173,7 +182,7 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool
     )
 
 
-@_jit
+@_jit_rows
 def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.float64],
         out: NDArray[np.float64]) -> None:
     """dy/dt at (t, y) for one state (13,), params (N_PARAMS,), torque (3,) N m, into ``out`` (13,)."""
@@ -202,7 +211,7 @@ def _clearance(y: Vec, p: Params) -> float:
     return y[12] - p[_R] * s - p[_r]
 
 
-@_jit
+@_jit_rows
 def clearance(y: NDArray[np.float64], p: NDArray[np.float64]) -> float:
     """Height of the lowest point of the torus above the bottom, z - R sin(theta) - r, m."""
     return _clearance(_load(y), p)
@@ -284,13 +293,13 @@ def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
             b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16])
 
 
-@_jit
+@_jit_rows
 def row_clearance(b: NDArray[np.float64], i: int) -> float:
     """:func:`clearance` of row i of a batch buffer, m."""
     return _clearance(_load_row(b, i), load_params(b, i))
 
 
-@_jit
+@_jit_rows
 def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool) -> None:
     """Advance row i of a batch buffer in place by nsub substeps of h, or until contact."""
     p = load_params(b, i)
@@ -325,17 +334,40 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
                     redo = True
                     break
                 if land and wn[12] <= near and _clearance(wn, p) <= 0.0:
-                    # Contact inside this step: bisect on the step length, from the state before.
+                    # Contact inside this step: the root of g(s) = clearance after an RK4 step of
+                    # length s from the state before, by the Illinois variant of regula falsi
+                    # (superlinear, and it keeps the bracket: g(lo) > 0 >= g(hi)), falling back
+                    # to bisection where the secant point is not strictly inside the bracket.
+                    # g(0) > 0: the step started above the bottom (flying). The contact state is
+                    # the one at hi, touching or just past contact, as bisection gave it, in
+                    # ~8 RK4 steps instead of ~53.
                     lo = 0.0
+                    glo = _clearance(w, p)
                     hi = hk
-                    for _b in range(BISECTION_ITERS):
-                        mid = 0.5 * (lo + hi)
-                        if mid <= lo or mid >= hi:
+                    ghi = _clearance(wn, p)
+                    side = 0
+                    tol = CONTACT_TOL * hk
+                    for _b in range(CONTACT_ITERS):
+                        if hi - lo <= tol or ghi == 0.0:
                             break
-                        if _clearance(_rk4(tw, w, p, u0, u1, u2, mid), p) <= 0.0:
+                        mid = hi - ghi * ((hi - lo) / (ghi - glo))
+                        if not (lo < mid < hi):
+                            mid = 0.5 * (lo + hi)
+                            if mid <= lo or mid >= hi:
+                                break
+                        g = _clearance(_rk4(tw, w, p, u0, u1, u2, mid), p)
+                        if g <= 0.0:
                             hi = mid
+                            ghi = g
+                            if side < 0:  # hi moved twice running: halve the stale end's value
+                                glo *= 0.5
+                            side = -1
                         else:
                             lo = mid
+                            glo = g
+                            if side > 0:
+                                ghi *= 0.5
+                            side = 1
                     w = _rk4(tw, w, p, u0, u1, u2, hi)
                     tw += hi
                     status = LANDED
@@ -409,7 +441,7 @@ def _lane_rc(ws: NDArray[np.float64], L: int) -> tuple[float, float, float, floa
     return (ws[r], ws[r + W], ws[r + 2 * W], ws[r + 3 * W])
 
 
-@_jit
+@_jit_rows
 def _block_begin(ws: NDArray[np.float64], h: float, s: float) -> int:
     """Start substep s: per lane, k as advance_row computes it, h / k, and the state to go back to.
     Returns the largest k among the lanes still on the path (0 if none)."""
@@ -464,18 +496,18 @@ def _block_step_impl(ws: NDArray[np.float64], m: float, s: float, land: bool, fi
         ws[f] = s if fail else ws[f]
 
 
-@_jit
+@_jit_rows
 def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
     _block_step_impl(ws, m, s, land, False)
 
 
-@_jit
+@_jit_rows
 def _block_step_fixed(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
     """_block_step for a block whose lanes all have FIXED memory."""
     _block_step_impl(ws, m, s, land, True)
 
 
-@_jit
+@_jit_rows
 def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
                    h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
     """Rows rows[start:start + cnt] (cnt <= LANES, all FLYING) by nsub substeps, as advance_row."""
@@ -539,7 +571,7 @@ def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, 
             b[i, B_T] = t0
 
 
-@_jit
+@_jit_rows
 def advance_chunk(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
                    h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
     """Rows rows[start:start + cnt] (cnt <= LANES), on the block path when there are enough of them;
@@ -602,7 +634,7 @@ def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     advance_rows(b, flying_rows(b), h, nsub, land)
 
 
-@_jit
+@_jit_rows
 def advance_scalar(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     """:func:`advance` by :func:`advance_row` alone, one row after another: the reference the block
     path is tested against, bit for bit."""
