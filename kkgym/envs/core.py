@@ -81,6 +81,8 @@ NOISE_CLIP = 4.0
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+#: For functions that allocate no array: see kkgym.physics.kernel._jit_rows.
+_jit_rows = K._jit_rows
 # Per-row helpers are inlined by numba: a call passing arrays costs a reference-count update per
 # array (atomic, and contended between threads), ~100 ns a row here.
 _jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -146,7 +148,7 @@ def _tnormal(key: np.uint64, ctr: np.uint64) -> float:
     return _clip(normal(key, ctr), NOISE_CLIP)
 
 
-@_jit
+@_jit_rows
 def _observe_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64],
                  rng: NDArray[np.uint64], obs: NDArray[np.float32]) -> None:
     """Scaled observation of row i (see the env docstring), with truncated Gaussian noise."""
@@ -173,7 +175,7 @@ def _observe_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64],
         obs[i, j] = x
 
 
-@_jit
+@_jit_rows
 def _row_finite(b: NDArray[np.float64], i: int) -> bool:
     for j in range(K.B_STATUS):  # noqa: SIM110 (numba compiles no generator expressions)
         if not math.isfinite(b[i, j]):
@@ -181,7 +183,7 @@ def _row_finite(b: NDArray[np.float64], i: int) -> bool:
     return True
 
 
-@_jit
+@_jit_rows
 def _tilt_cos(b: NDArray[np.float64], i: int) -> float:
     """cos of the tilt of row i's symmetry axis from the vertical, in [0, 1] (|R_33|)."""
     qx = b[i, 7]
@@ -190,7 +192,7 @@ def _tilt_cos(b: NDArray[np.float64], i: int) -> float:
     return c if c < 1.0 else 1.0
 
 
-@_jit
+@_jit_rows
 def _world_hvel(b: NDArray[np.float64], i: int) -> tuple[float, float]:
     """World-frame horizontal velocity (R U)_x, (R U)_y of row i, m/s."""
     qw = b[i, 6]
@@ -207,7 +209,7 @@ def _world_hvel(b: NDArray[np.float64], i: int) -> tuple[float, float]:
     return vx, vy
 
 
-@_jit
+@_jit_rows
 def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDArray[np.uint64],
               work: NDArray[np.float64], obs: NDArray[np.float32]) -> None:
     """Start an episode in row i, whose state, params and rng key are already set."""
@@ -402,7 +404,7 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
     return wl * irregular * min(1.0, swing * swing) / dt
 
 
-@_jit
+@_jit_rows
 def actions_finite(actions: NDArray[np.float32]) -> bool:
     """True when every entry of the (N, 3) actions is finite."""
     for i in range(actions.shape[0]):
@@ -412,7 +414,7 @@ def actions_finite(actions: NDArray[np.float32]) -> bool:
     return True
 
 
-@_jit
+@_jit_rows
 def _step_chunk(rows: NDArray[np.int64], start: int, cnt: int, b: NDArray[np.float64],
                 actions: NDArray[np.float32], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
                 work: NDArray[np.float64], obs: NDArray[np.float32], terms: NDArray[np.float64],
@@ -424,6 +426,18 @@ def _step_chunk(rows: NDArray[np.int64], start: int, cnt: int, b: NDArray[np.flo
     K.advance_chunk(b, rows, start, cnt, cfg[i0, C_H], int(cfg[i0, C_NSUB]), True, ws)
     for k in range(start, start + cnt):
         _finish_row(rows[k], b, cfg, rng, work, obs, terms, diag)
+
+
+@_jit_rows
+def _step_rows(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
+               rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+               terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """One control step of every FLYING row, row by row on the scalar path."""
+    for i in range(b.shape[0]):
+        if b[i, K.B_STATUS] == K.FLYING:
+            _torque_row(i, b, actions, cfg, work, diag)
+            K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
+            _finish_row(i, b, cfg, rng, work, obs, terms, diag)
 
 
 @_jit
@@ -438,11 +452,7 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
     if not actions_finite(actions):
         return False
     if b.shape[0] < K.MIN_BLOCK_ROWS:  # the single env: no block, no allocation
-        for i in range(b.shape[0]):
-            if b[i, K.B_STATUS] == K.FLYING:
-                _torque_row(i, b, actions, cfg, work, diag)
-                K.advance_row(b, i, cfg[i, C_H], int(cfg[i, C_NSUB]), True)
-                _finish_row(i, b, cfg, rng, work, obs, terms, diag)
+        _step_rows(b, actions, cfg, rng, work, obs, terms, diag)
         return True
     rows = K.flying_rows(b)
     m = rows.shape[0]
@@ -464,10 +474,11 @@ def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
     rows = K.flying_rows(b)
     m = rows.shape[0]
     nblk = (m + K.LANES - 1) // K.LANES
+    wss = np.empty((nblk, K.WORKSPACE))
     for c in nb.prange(nblk):
-        ws = np.empty(K.WORKSPACE)
         s = c * K.LANES
-        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag, ws)
+        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag,
+                    wss[c])
     return True
 
 
@@ -485,7 +496,7 @@ I_FALL_TIME = I_LANDING_SPEED + 1  # s
 N_INFO = I_FALL_TIME + 1
 
 
-@_jit
+@_jit_rows
 def outcomes(b: NDArray[np.float64], terms: NDArray[np.float64], diag: NDArray[np.float64],
              steps: NDArray[np.int64], restart: NDArray[np.bool_], max_time: float,
              max_steps: int, success_tilt_deg: float, is_flat: bool,
@@ -568,7 +579,7 @@ def _pick(override: float, drawn: float) -> float:
     return drawn if math.isnan(override) else override
 
 
-@_jit
+@_jit_rows
 def start_rows(rows: NDArray[np.int64], u: NDArray[np.float64], keys: NDArray[np.uint64],
                over: NDArray[np.float64], packed: NDArray[np.float64], bound: NDArray[np.float64],
                lim: NDArray[np.float64], b: NDArray[np.float64], cfg: NDArray[np.float64],
@@ -618,6 +629,58 @@ def start_rows(rows: NDArray[np.int64], u: NDArray[np.float64], keys: NDArray[np
         diag[i, D_HSPEED] = 0.0
         diag[i, D_EFFORT] = 0.0
     return -1
+
+
+#: Columns of an episode's ten uniform draws (kkgym.envs.engine draws them): three for the torus,
+#: six for the initial state (start_rows' u), one scaled by KEY_SCALE to the in-step generator's
+#: 53-bit key.
+U_PARAMS = 0
+U_STATE = 3
+U_KEY = 9
+N_DRAWS = 10
+KEY_SCALE = 9007199254740992.0  # 2^53
+
+
+@_jit
+def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
+                cfg: NDArray[np.float64], rng: NDArray[np.uint64], work: NDArray[np.float64],
+                obs: NDArray[np.float32], terms: NDArray[np.float64], diag: NDArray[np.float64],
+                steps: NDArray[np.int64], rows: NDArray[np.int64], draws: NDArray[np.float64],
+                over: NDArray[np.float64], packed: NDArray[np.float64], bound: NDArray[np.float64],
+                lim: NDArray[np.float64], restart: NDArray[np.bool_], max_time: float,
+                max_steps: int, success_tilt_deg: float, is_flat: bool, flags: NDArray[np.bool_],
+                rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
+    """The vector env's whole step in one call (from Python each call and each array argument
+    costs about a microsecond; a 1024-env step has ~400 us in all). The rows listed in ``rows``
+    (those flagged in ``restart``: NEXT_STEP's autoreset) are held out of the step, then started
+    as :func:`start_rows` starts them, from their draws (N_DRAWS uniforms per row), overrides,
+    packed tori and torque bounds; every other FLYING row is stepped (:func:`step_batch_parallel`
+    when ``par``, else :func:`step_batch`); every row's step count advances; then
+    :func:`outcomes`, with flags (5, N) = terminated, truncated, numerical, landed, success.
+    Returns the number of rows that ended; -1 when an action is not finite (nothing is changed);
+    -2 - k when restart k would start touching the bottom (the step is done and the restarts
+    before k are started)."""
+    if not actions_finite(actions):
+        return -1
+    m = rows.shape[0]
+    for k in range(m):
+        b[rows[k], K.B_STATUS] = K.LANDED  # not FLYING: left alone by the step
+    if par:
+        step_batch_parallel(b, actions, cfg, rng, work, obs, terms, diag)
+    else:
+        step_batch(b, actions, cfg, rng, work, obs, terms, diag)
+    for i in range(steps.shape[0]):
+        steps[i] += 1  # rows not FLYING too; a restarted row is set to 0
+    if m > 0:
+        keys = np.empty(m, dtype=np.uint64)
+        for k in range(m):
+            keys[k] = np.uint64(draws[k, U_KEY] * KEY_SCALE)  # truncation, as int() in Python
+        bad = start_rows(rows, draws[:, U_STATE:U_STATE + 6], keys, over, packed, bound, lim, b,
+                         cfg, rng, work, obs, terms, diag, steps)
+        if bad >= 0:
+            return -2 - bad
+    return outcomes(b, terms, diag, steps, restart, max_time, max_steps, success_tilt_deg, is_flat,
+                    flags[0], flags[1], flags[2], flags[3], flags[4], rewards, info)
 
 
 class FastCall:

@@ -84,12 +84,12 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
 
 
 #: An episode's draws: ten uniforms, three for the torus, six for the initial state, and one
-#: scaled to the 53-bit key of the in-step generator.
-_DRAWS = 10
-_U_PARAMS = slice(0, 3)
-_U_STATE = slice(3, 9)
-_U_KEY = 9
-_KEY_SCALE = 9007199254740992.0  # 2^53
+#: scaled to the 53-bit key of the in-step generator (the layout kkgym.envs.core reads).
+_DRAWS = C.N_DRAWS
+_U_PARAMS = slice(C.U_PARAMS, C.U_PARAMS + 3)
+_U_STATE = slice(C.U_STATE, C.U_STATE + 6)
+_U_KEY = C.U_KEY
+_KEY_SCALE = C.KEY_SCALE
 
 
 class _AutoParallel:
@@ -172,6 +172,9 @@ class Engine:
         self._randomized = config.randomized
         # Scratch and constant inputs of the autoreset's compiled start (one row per env).
         self._draws = np.empty((self.n, _DRAWS))
+        self._is_flat = config.task is Task.LAND_FLAT
+        self._packed = np.empty((self.n, self._nominal_packed.shape[0]))
+        self._bounds = np.empty(self.n)
         self._no_override = np.full((self.n, C.N_OVERRIDE), np.nan)
         self._nominal_rows = np.tile(self._nominal_packed, (self.n, 1))
         self._nominal_bounds = np.full(self.n, self._nominal_bound)
@@ -183,6 +186,8 @@ class Engine:
         self._step_parallel = C.FastCall("step_batch_parallel")
         self._start_one = C.FastCall("start_rows")
         self._start_many = C.FastCall("start_rows")
+        self._vector_step = C.FastCall("vector_step")
+        self._finite = C.FastCall("actions_finite")
 
     # ----- reset --------------------------------------------------------------------------------
     def _limits(self) -> NDArray[np.float64]:
@@ -253,27 +258,84 @@ class Engine:
             )
         self.params[i] = params
 
-    def reset_rows(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> None:
-        """Start new episodes, without options, in the listed rows (each from its own generator
-        gens[i]): the autoreset of the vector env. The same draws and numbers as :meth:`reset_row`
-        row by row, in one compiled call when the torus is not randomized."""
+    def _restart_inputs(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[TorusParams]
+    ]:
+        """Draws for new episodes, without options, in the listed rows, each from its own generator
+        gens[i] exactly as :meth:`reset_row` draws them: the (m, N_DRAWS) uniforms, the packed tori,
+        the torque bounds, and the tori."""
         cfgn = self.config
-        if self._randomized:
-            for i in rows:
-                self.reset_row(int(i), gens[int(i)], None)
-            return
         m = len(rows)
         v = self._draws[:m]
         for k, i in enumerate(rows.tolist()):
             gens[i].random(out=v[k])  # as _draw, without an allocation
+        if not self._randomized:
+            return v, self._nominal_rows[:m], self._nominal_bounds[:m], [cfgn.nominal] * m
+        params = [cfgn.params_from_uniforms(v[k, _U_PARAMS]) for k in range(m)]
+        packed = self._packed[:m]
+        bound = self._bounds[:m]
+        for k, pk in enumerate(params):
+            packed[k] = pk.pack()
+            bound[k] = cfgn.torque_bound_for(pk)
+        return v, packed, bound, params
+
+    def _refused(self, rows: NDArray[np.int64], k: int, draws: NDArray[np.float64],
+                 params: list[TorusParams]) -> ValueError:
+        """The error for restart k, whose torus would start touching the bottom."""
+        tilt = math.radians(self.config.max_tilt_deg) * draws[k, C.U_STATE]
+        return ValueError(
+            f"row {int(rows[k])}: the torus must start above the bottom: height "
+            f"{self.config.release_height!r} m with tilt {math.degrees(tilt):.1f} deg puts the "
+            f"lowest point of its torus ({params[k]!r}) at or below z = 0"
+        )
+
+    def reset_rows(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> None:
+        """Start new episodes, without options, in the listed rows (each from its own generator
+        gens[i]): the SAME_STEP autoreset of the vector env. The same draws and numbers as
+        :meth:`reset_row` row by row, in one compiled call."""
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        v, packed, bound, params = self._restart_inputs(rows, gens)
+        m = len(rows)
         bad = int(self._start_many(  # type: ignore[call-overload]
             rows, np.ascontiguousarray(v[:, _U_STATE]), (v[:, _U_KEY] * _KEY_SCALE).astype(np.uint64),
-            self._no_override[:m], self._nominal_rows[:m], self._nominal_bounds[:m], self._lim,
-            self.buf, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
-        if bad >= 0:  # EnvConfig validates the release height against the nominal torus
-            raise RuntimeError(f"row {rows[bad]} would start touching the bottom")
-        for i in rows.tolist():
-            self.params[i] = cfgn.nominal
+            self._no_override[:m], packed, bound, self._lim, self.buf, self.cfg, self.rng, self.work,
+            self.obs, self.terms, self.diag, self.steps))
+        for k in range(len(rows) if bad < 0 else bad):
+            self.params[int(rows[k])] = params[k]
+        if bad >= 0:
+            raise self._refused(rows, bad, v, params)
+
+    def step_vector(self, actions: NDArray[np.float32], rows: NDArray[np.int64],
+                    gens: list[np.random.Generator], restart: NDArray[np.bool_],
+                    max_steps: int, flags: NDArray[np.bool_], rewards: NDArray[np.float64],
+                    info: NDArray[np.float64]) -> int:
+        """The vector env's step in one compiled call (:func:`kkgym.envs.core.vector_step`): rows
+        (flagged in ``restart``) start new episodes drawn from their generators instead of being
+        stepped, every other FLYING row is stepped, and the outcome of every row goes into flags
+        (terminated, truncated, numerical, landed, success), rewards and the info block. Returns
+        how many rows ended. Raises ValueError, changing nothing, if an action is not finite."""
+        if rows.size and not self._finite(actions):  # before the draws, which change the generators
+            raise_nonfinite(actions)
+        v, packed, bound, params = self._restart_inputs(rows, gens)
+        auto = self._auto
+        par = auto.choose() if self.parallel is None else self.parallel
+        timed = self.parallel is None and auto.probing  # only probe steps are timed
+        t0 = time.perf_counter() if timed else 0.0
+        c = self.config
+        ended = int(self._vector_step(  # type: ignore[call-overload]
+            par, self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag,
+            self.steps, rows, v, self._no_override, packed, bound, self._lim, restart,
+            c.max_episode_time, max_steps, c.success_tilt_deg, self._is_flat, flags, rewards, info))
+        if timed:
+            auto.record(par, time.perf_counter() - t0)
+        if ended == -1:
+            raise_nonfinite(actions)
+        bad = -2 - ended if ended < -1 else len(rows)
+        for k in range(bad):
+            self.params[int(rows[k])] = params[k]
+        if ended < -1:
+            raise self._refused(rows, bad, v, params)
+        return ended
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: NDArray[np.float32]) -> None:

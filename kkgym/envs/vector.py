@@ -96,6 +96,14 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
         self._all_rows = np.ones(self.num_envs, dtype=bool)  # never written
         self._outcomes = C.FastCall("outcomes")
+        self._max_steps = -1 if max_episode_steps is None else int(max_episode_steps)
+        self._none = np.zeros(0, dtype=np.int64)
+        ones = np.ones(self.num_envs, dtype=bool)
+        ones.flags.writeable = False
+        self._all_masks = {"_" + k: ones for k in _PER_STEP_INFO}
+        self._zeros = np.zeros(self.num_envs)
+        self._zeros.flags.writeable = False
+        self._restart_rows = self._none  # rows to restart at the next step (NEXT_STEP)
         self._started = False
         self._record = self.config.task is not Task.LAND_FLAT
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
@@ -134,6 +142,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         for i in rows:
             self._reset_row(int(i), opts)
         self._done[rows] = False
+        self._restart_rows = np.flatnonzero(self._done) if self._done.any() else self._none
         self._started = True
         _, _, numerical, landed, success, _, block, _ = self._outcome(self._all_rows)
         return self._engine.obs.copy(), self._infos(block, None, numerical, landed, success)
@@ -174,18 +183,17 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         a32 = actions
 
         next_step = self.autoreset_mode is AutoresetMode.NEXT_STEP
-        restart = self._done if next_step else self._no_rows
-        some_restart = next_step and bool(restart.any())
-        if some_restart:
-            # NEXT_STEP: rows that ended last step are reset now instead of stepped; freeze them
-            # during the batch step by marking them not FLYING.
-            e.buf[restart, K.B_STATUS] = K.LANDED
-        e.step(a32)
-        if some_restart:  # before the outcome, so that these rows' infos are their new episode's
-            self._autoreset(np.flatnonzero(restart))
-        out = self._outcome(restart)
-        terminated, truncated, numerical, landed, success, rewards, info_block, ended = out
+        # NEXT_STEP: the rows that ended last step start their new episode now instead of being
+        # stepped (their infos then describe the new episode).
+        rows = self._restart_rows
+        restart = self._done if rows.size else self._no_rows
+        flags, rewards, info_block = self._outcome_arrays()
+        ended = e.step_vector(a32, rows, self._gens, restart, self._max_steps, flags, rewards,
+                              info_block)
+        terminated, truncated, numerical, landed, success = flags
         if self._record:
+            for i in rows.tolist():
+                self._paths[i] = [e.buf[i, :N_STATE].copy()]
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
         done = terminated | truncated if ended else self._no_rows
@@ -202,63 +210,74 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             infos["_final_obs"] = done.copy()
             self._autoreset(np.flatnonzero(done))
             obs = e.obs.copy()
-            self._done = self._no_rows.copy()
+        if next_step and ended:
+            self._done = done.copy()
+            self._restart_rows = np.flatnonzero(done)
         else:
-            self._done = done.copy() if ended else self._no_rows.copy()
+            self._done = self._no_rows.copy()
+            self._restart_rows = self._none
         return obs, rewards, terminated, truncated, infos
 
-    def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
-        """The compiled per-row outcome of a step (see :func:`kkgym.envs.core.outcomes`)."""
-        e = self._engine
+    def _outcome_arrays(self) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+        """Fresh arrays for a step's outcome (returned to the caller, so never reused): flags
+        (terminated, truncated, numerical, landed, success), rewards and the info block."""
         n = self.num_envs
         # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
         # stall on 4K aliasing, 5 times slower here.
         flags = np.empty((5, n + 64), dtype=bool)[:, :n]
-        rewards = np.empty(n)
-        block = np.empty((C.N_INFO, n + 8))[:, :n]
+        return flags, np.empty(n), np.empty((C.N_INFO, n + 8))[:, :n]
+
+    def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
+        """The compiled per-row outcome of the rows as they are (see
+        :func:`kkgym.envs.core.outcomes`); reset() reports it with all rows in ``restart``."""
+        e = self._engine
+        flags, rewards, block = self._outcome_arrays()
         ended = self._outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
-                           -1 if self.max_episode_steps is None else self.max_episode_steps,
-                           self.config.success_tilt_deg, self.config.task is Task.LAND_FLAT,
-                           flags[0], flags[1], flags[2], flags[3], flags[4], rewards, block)
+                               self._max_steps, self.config.success_tilt_deg,
+                               self.config.task is Task.LAND_FLAT,
+                               flags[0], flags[1], flags[2], flags[3], flags[4], rewards, block)
         return (*flags, rewards, block, ended)
 
     def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
                numerical: NDArray[np.bool_], landed: NDArray[np.bool_],
                success: NDArray[np.bool_]) -> dict[str, Any]:
-        """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``),
-        the end-of-episode keys with their masks."""
+        """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``,
+        None when none did), the end-of-episode keys with their masks. The masks that are the same
+        every step (all True, and the zero regime reward of the land-flat task) are shared
+        read-only arrays, built once."""
         e = self._engine
-        n = self.num_envs
         infos: dict[str, Any] = {
             "tilt_deg": block[C.I_TILT_DEG],
             "height": block[C.I_HEIGHT],
             "clearance": block[C.I_CLEARANCE],
             "time": block[C.I_TIME],
+            "reward_tilt": block[C.I_TERMS],
+            "reward_rate": block[C.I_TERMS + 1],
+            "reward_effort": block[C.I_TERMS + 2],
+            "reward_task": block[C.I_TERMS + 3],
+            "reward_terminal": block[C.I_TERMS + 4],
+            "reward_regime": self._zeros,
+            **self._all_masks,
         }
-        for j, name in enumerate(C.TERM_NAMES):
-            infos["reward_" + name] = block[C.I_TERMS + j]
-        infos["reward_regime"] = np.zeros(n)
-        ones = np.ones(n, dtype=bool)
-        for k in _PER_STEP_INFO:
-            infos["_" + k] = ones
-        if done is not None and done.any():
-            infos["landed"] = landed
-            infos["_landed"] = done
-            infos["success"] = success
-            infos["_success"] = done.copy()
-            infos["tilt_at_landing_deg"] = block[C.I_LANDING_TILT]
-            infos["_tilt_at_landing_deg"] = landed.copy()
-            infos["landing_speed"] = block[C.I_LANDING_SPEED]
-            infos["_landing_speed"] = landed.copy()
-            infos["fall_time"] = block[C.I_FALL_TIME]
-            infos["_fall_time"] = landed.copy()
+        if done is not None:
+            landed_mask = landed.copy()
+            landed_mask.flags.writeable = False
+            done_mask = done.copy()
+            done_mask.flags.writeable = False
+            infos.update({
+                "landed": landed, "_landed": done_mask,
+                "success": success, "_success": done_mask,
+                "tilt_at_landing_deg": block[C.I_LANDING_TILT], "_tilt_at_landing_deg": landed_mask,
+                "landing_speed": block[C.I_LANDING_SPEED], "_landing_speed": landed_mask,
+                "fall_time": block[C.I_FALL_TIME], "_fall_time": landed_mask,
+            })
             if numerical.any():
                 infos["numerical_error"] = numerical & done
                 infos["_numerical_error"] = infos["numerical_error"].copy()
             if self._record:
                 from kkgym.envs.regime_info import classify_path
 
-                regimes = np.full(n, "", dtype=object)
+                regimes = np.full(self.num_envs, "", dtype=object)
                 for i in np.flatnonzero(done):
                     regimes[i] = classify_path(
                         np.asarray(self._paths[i]), self.config.control_dt, e.params[i].D
