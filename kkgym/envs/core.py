@@ -7,7 +7,9 @@ batch of one, so its numbers are the vector env's numbers by construction.
 
 Randomness inside a step (disturbance, observation noise) comes from a counter-based generator
 (SplitMix64 of a per-episode key and a counter): reproducible, independent per row, and the key is
-drawn from the env's ``np_random`` at reset, so ``reset(seed=...)`` fixes everything.
+drawn from the env's ``np_random`` at reset, so ``reset(seed=...)`` fixes everything. The
+disturbance's normals are drawn by the ziggurat (:func:`normal_zig`), the rest (the disturbance's
+initial value, observation noise) by Box-Muller (:func:`normal`).
 """
 
 from __future__ import annotations
@@ -117,20 +119,69 @@ def normal(key: np.uint64, ctr: np.uint64) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
+def _ziggurat_tables() -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Marsaglia and Tsang's 256-layer ziggurat for the standard normal (J. Stat. Softw. 5(8), 2000),
+    for 52-bit magnitudes as numpy's generator uses it: layer 0 is the base strip with the tail
+    beyond R; k[i] is the acceptance threshold, w[i] = x_i / 2^52, f[i] = exp(-x_i^2 / 2)."""
+    m1 = 2.0**52
+    dn = ZIGGURAT_R
+    tn = dn
+    # The area of each layer: the base strip R f(R) plus the tail beyond R.
+    vn = dn * math.exp(-0.5 * dn * dn) + math.sqrt(0.5 * math.pi) * math.erfc(dn / math.sqrt(2.0))
+    k = np.zeros(256, dtype=np.int64)
+    w = np.zeros(256)
+    f = np.zeros(256)
+    q = vn / math.exp(-0.5 * dn * dn)
+    k[0] = int((dn / q) * m1)
+    w[0] = q / m1
+    w[255] = dn / m1
+    f[0] = 1.0
+    f[255] = math.exp(-0.5 * dn * dn)
+    for i in range(254, 0, -1):
+        dn = math.sqrt(-2.0 * math.log(vn / dn + math.exp(-0.5 * dn * dn)))
+        k[i + 1] = int((dn / tn) * m1)
+        tn = dn
+        f[i] = math.exp(-0.5 * dn * dn)
+        w[i] = dn / m1
+    return k, w, f
+
+
+#: Where the ziggurat's tail begins.
+ZIGGURAT_R = 3.6541528853610088
+_ZK, _ZW, _ZF = _ziggurat_tables()
+_MASK52 = np.uint64(0x000FFFFFFFFFFFFF)
+
+
 @_jit
-def normal_pair(key: np.uint64, ctr: np.uint64) -> tuple[float, float, np.uint64]:
-    """Two independent standard normals by Marsaglia's polar method (no trigonometry), drawing
-    pairs of uniforms at counters 2c, 2c + 1 for c = ctr, ctr + 1, ... until one falls inside the
-    unit disc (78.5 % of tries). Returns the normals and the next unused c."""
+def normal_zig(key: np.uint64, ctr: np.uint64) -> tuple[float, np.uint64]:
+    """A standard normal by the ziggurat (:func:`_ziggurat_tables`) on the counter-based outputs
+    c = ctr, ctr + 1, ...: one output and no transcendental function 99 % of the time (8 bits pick
+    the layer, 1 the sign, 52 the magnitude); the wedges and the tail (Marsaglia's exponential
+    method) draw further outputs. Returns the normal and the next unused counter."""
     c = ctr
     while True:
-        x = 2.0 * _uniform(key, c * np.uint64(2)) - 1.0
-        y = 2.0 * _uniform(key, c * np.uint64(2) + np.uint64(1)) - 1.0
+        r = _splitmix(key + c * _GOLDEN)
         c += np.uint64(1)
-        r2 = x * x + y * y
-        if 0.0 < r2 < 1.0:
-            f = math.sqrt(-2.0 * math.log(r2) / r2)
-            return x * f, y * f, c
+        idx = int(r & np.uint64(0xFF))
+        neg = (r & np.uint64(0x100)) != np.uint64(0)
+        rabs = np.int64((r >> np.uint64(9)) & _MASK52)  # < 2^52: signed converts in one instruction
+        x = float(rabs) * _ZW[idx]
+        if neg:
+            x = -x
+        if rabs < _ZK[idx]:
+            return x, c
+        if idx == 0:  # the tail |x| > R
+            while True:
+                xx = -math.log1p(-_uniform(key, c)) / ZIGGURAT_R
+                yy = -math.log1p(-_uniform(key, c + np.uint64(1)))
+                c += np.uint64(2)
+                if yy + yy > xx * xx:
+                    return (-(ZIGGURAT_R + xx) if neg else ZIGGURAT_R + xx), c
+        # a wedge: accept under the density
+        u = _uniform(key, c)
+        c += np.uint64(1)
+        if (_ZF[idx - 1] - _ZF[idx]) * u + _ZF[idx] < math.exp(-0.5 * x * x):
+            return x, c
 
 
 @_jit
@@ -263,9 +314,10 @@ def _finish_row(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64],
     sig = cfg[i, C_OU_SIGMA]
     kick = sig * math.sqrt(1.0 - dec * dec)
     lim = NOISE_CLIP * sig
-    # Three normals from two polar-method pairs (the fourth is not used).
-    z0, z1, c = normal_pair(rng[i, 0], rng[i, 1])
-    z2, _, c = normal_pair(rng[i, 0], c)
+    # Three normals by the ziggurat (the polar method's logarithms were ~15 % of the step).
+    z0, c = normal_zig(rng[i, 0], rng[i, 1])
+    z1, c = normal_zig(rng[i, 0], c)
+    z2, c = normal_zig(rng[i, 0], c)
     rng[i, 1] = c
     work[i, W_OU] = _clip(work[i, W_OU] * dec + kick * z0, lim)
     work[i, W_OU + 1] = _clip(work[i, W_OU + 1] * dec + kick * z1, lim)
