@@ -458,12 +458,18 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
 
 @_jit_rows
 def actions_finite(actions: NDArray[np.float32]) -> bool:
-    """True when every entry of the (N, 3) actions is finite."""
-    for i in range(actions.shape[0]):
-        for j in range(actions.shape[1]):
-            if not math.isfinite(actions[i, j]):
-                return False
-    return True
+    """True when every entry of the (N, 3) C-contiguous actions is finite: no float32 has all
+    exponent bits set (a max over the bits, which compiles to vector code; isfinite per entry with
+    an early exit does not)."""
+    bits = actions.view(np.uint32)
+    top = np.uint32(0)
+    for i in range(bits.shape[0]):
+        for j in range(bits.shape[1]):
+            top = max(top, bits[i, j] & _EXPONENT32)
+    return top != _EXPONENT32
+
+
+_EXPONENT32 = np.uint32(0x7F800000)
 
 
 @_jit_rows
@@ -493,6 +499,38 @@ def _step_rows(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
 
 
 @_jit
+def _step_flying(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
+                 rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+                 terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """:func:`step_batch` once the actions are known to be finite."""
+    if b.shape[0] < K.MIN_BLOCK_ROWS:  # the single env: no block, no allocation
+        _step_rows(b, actions, cfg, rng, work, obs, terms, diag)
+        return
+    rows = K.flying_rows(b)
+    m = rows.shape[0]
+    ws = np.empty(K.WORKSPACE)
+    for c in range(0, m, K.LANES):
+        _step_chunk(rows, c, min(K.LANES, m - c), b, actions, cfg, rng, work, obs, terms, diag, ws)
+
+
+@_jit_parallel
+def _step_flying_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
+                          cfg: NDArray[np.float64], rng: NDArray[np.uint64],
+                          work: NDArray[np.float64], obs: NDArray[np.float32],
+                          terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
+    """:func:`_step_flying` with the kernel's blocks of rows shared among threads: the same per-row
+    code and numbers."""
+    rows = K.flying_rows(b)
+    m = rows.shape[0]
+    nblk = (m + K.LANES - 1) // K.LANES
+    wss = np.empty((nblk, K.WORKSPACE))
+    for c in nb.prange(nblk):
+        s = c * K.LANES
+        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag,
+                    wss[c])
+
+
+@_jit
 def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
                rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
                terms: NDArray[np.float64], diag: NDArray[np.float64]) -> bool:
@@ -503,18 +541,11 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
     (the caller raises)."""
     if not actions_finite(actions):
         return False
-    if b.shape[0] < K.MIN_BLOCK_ROWS:  # the single env: no block, no allocation
-        _step_rows(b, actions, cfg, rng, work, obs, terms, diag)
-        return True
-    rows = K.flying_rows(b)
-    m = rows.shape[0]
-    ws = np.empty(K.WORKSPACE)
-    for c in range(0, m, K.LANES):
-        _step_chunk(rows, c, min(K.LANES, m - c), b, actions, cfg, rng, work, obs, terms, diag, ws)
+    _step_flying(b, actions, cfg, rng, work, obs, terms, diag)
     return True
 
 
-@_jit_parallel
+@_jit
 def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
                         cfg: NDArray[np.float64], rng: NDArray[np.uint64],
                         work: NDArray[np.float64], obs: NDArray[np.float32],
@@ -523,14 +554,7 @@ def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
     code and numbers."""
     if not actions_finite(actions):
         return False
-    rows = K.flying_rows(b)
-    m = rows.shape[0]
-    nblk = (m + K.LANES - 1) // K.LANES
-    wss = np.empty((nblk, K.WORKSPACE))
-    for c in nb.prange(nblk):
-        s = c * K.LANES
-        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag,
-                    wss[c])
+    _step_flying_parallel(b, actions, cfg, rng, work, obs, terms, diag)
     return True
 
 
@@ -708,7 +732,8 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
     as :func:`start_rows` starts them, from their draws (N_DRAWS uniforms per row), overrides,
     packed tori and torque bounds; every other FLYING row is stepped (:func:`step_batch_parallel`
     when ``par``, else :func:`step_batch`); every row's step count advances; then
-    :func:`outcomes`, with flags (5, N) = terminated, truncated, numerical, landed, success.
+    :func:`outcomes`, with flags (6, N) = terminated, truncated, numerical, landed, success, and
+    done (terminated or truncated).
     Returns the number of rows that ended; -1 when an action is not finite (nothing is changed);
     -2 - k when restart k would start touching the bottom (the step is done and the restarts
     before k are started)."""
@@ -718,9 +743,9 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
     for k in range(m):
         b[rows[k], K.B_STATUS] = K.LANDED  # not FLYING: left alone by the step
     if par:
-        step_batch_parallel(b, actions, cfg, rng, work, obs, terms, diag)
+        _step_flying_parallel(b, actions, cfg, rng, work, obs, terms, diag)
     else:
-        step_batch(b, actions, cfg, rng, work, obs, terms, diag)
+        _step_flying(b, actions, cfg, rng, work, obs, terms, diag)
     for i in range(steps.shape[0]):
         steps[i] += 1  # rows not FLYING too; a restarted row is set to 0
     if m > 0:
@@ -731,8 +756,11 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                          cfg, rng, work, obs, terms, diag, steps)
         if bad >= 0:
             return -2 - bad
-    return outcomes(b, terms, diag, steps, restart, max_time, max_steps, success_tilt_deg, is_flat,
-                    flags[0], flags[1], flags[2], flags[3], flags[4], rewards, info)
+    ended = outcomes(b, terms, diag, steps, restart, max_time, max_steps, success_tilt_deg,
+                     is_flat, flags[0], flags[1], flags[2], flags[3], flags[4], rewards, info)
+    for i in range(b.shape[0]):
+        flags[5, i] = flags[0, i] or flags[1, i]
+    return ended
 
 
 class FastCall:

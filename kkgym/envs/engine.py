@@ -259,18 +259,18 @@ class Engine:
         self.params[i] = params
 
     def _restart_inputs(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> tuple[
-        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[TorusParams]
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[TorusParams] | None
     ]:
         """Draws for new episodes, without options, in the listed rows, each from its own generator
         gens[i] exactly as :meth:`reset_row` draws them: the (m, N_DRAWS) uniforms, the packed tori,
-        the torque bounds, and the tori."""
-        cfgn = self.config
+        the torque bounds, and the tori (None: the nominal one for every row)."""
         m = len(rows)
         v = self._draws[:m]
         for k, i in enumerate(rows.tolist()):
             gens[i].random(out=v[k])  # as _draw, without an allocation
         if not self._randomized:
-            return v, self._nominal_rows[:m], self._nominal_bounds[:m], [cfgn.nominal] * m
+            return v, self._nominal_rows[:m], self._nominal_bounds[:m], None
+        cfgn = self.config
         params = [cfgn.params_from_uniforms(v[k, _U_PARAMS]) for k in range(m)]
         packed = self._packed[:m]
         bound = self._bounds[:m]
@@ -279,14 +279,26 @@ class Engine:
             bound[k] = cfgn.torque_bound_for(pk)
         return v, packed, bound, params
 
+    def _set_params(self, rows: NDArray[np.int64], params: list[TorusParams] | None,
+                    count: int) -> None:
+        """Record the tori of the first ``count`` started rows (see :meth:`_restart_inputs`)."""
+        if params is None:
+            nominal = self.config.nominal
+            for i in rows[:count].tolist():
+                self.params[i] = nominal
+        else:
+            for k in range(count):
+                self.params[int(rows[k])] = params[k]
+
     def _refused(self, rows: NDArray[np.int64], k: int, draws: NDArray[np.float64],
-                 params: list[TorusParams]) -> ValueError:
+                 params: list[TorusParams] | None) -> ValueError:
         """The error for restart k, whose torus would start touching the bottom."""
         tilt = math.radians(self.config.max_tilt_deg) * draws[k, C.U_STATE]
+        torus = self.config.nominal if params is None else params[k]
         return ValueError(
             f"row {int(rows[k])}: the torus must start above the bottom: height "
             f"{self.config.release_height!r} m with tilt {math.degrees(tilt):.1f} deg puts the "
-            f"lowest point of its torus ({params[k]!r}) at or below z = 0"
+            f"lowest point of its torus ({torus!r}) at or below z = 0"
         )
 
     def reset_rows(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> None:
@@ -300,8 +312,7 @@ class Engine:
             rows, np.ascontiguousarray(v[:, _U_STATE]), (v[:, _U_KEY] * _KEY_SCALE).astype(np.uint64),
             self._no_override[:m], packed, bound, self._lim, self.buf, self.cfg, self.rng, self.work,
             self.obs, self.terms, self.diag, self.steps))
-        for k in range(len(rows) if bad < 0 else bad):
-            self.params[int(rows[k])] = params[k]
+        self._set_params(rows, params, len(rows) if bad < 0 else bad)
         if bad >= 0:
             raise self._refused(rows, bad, v, params)
 
@@ -330,9 +341,8 @@ class Engine:
             auto.record(par, time.perf_counter() - t0)
         if ended == -1:
             raise_nonfinite(actions)
-        bad = -2 - ended if ended < -1 else len(rows)
-        for k in range(bad):
-            self.params[int(rows[k])] = params[k]
+        if rows.size:
+            self._set_params(rows, params, -2 - ended if ended < -1 else len(rows))
         if ended < -1:
             raise self._refused(rows, bad, v, params)
         return ended

@@ -190,13 +190,12 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         flags, rewards, info_block = self._outcome_arrays()
         ended = e.step_vector(a32, rows, self._gens, restart, self._max_steps, flags, rewards,
                               info_block)
-        terminated, truncated, numerical, landed, success = flags
+        terminated, truncated, numerical, landed, success, done = flags
         if self._record:
             for i in rows.tolist():
                 self._paths[i] = [e.buf[i, :N_STATE].copy()]
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
-        done = terminated | truncated if ended else self._no_rows
         infos = self._infos(info_block, done if ended else None, numerical, landed, success)
         if "regime" in infos:
             task = self.config.task
@@ -211,7 +210,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             self._autoreset(np.flatnonzero(done))
             obs = e.obs.copy()
         if next_step and ended:
-            self._done = done.copy()
+            self._done = done  # this step's own array: nothing else writes it
             self._restart_rows = np.flatnonzero(done)
         else:
             self._done = self._no_rows.copy()
@@ -220,11 +219,11 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
 
     def _outcome_arrays(self) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
         """Fresh arrays for a step's outcome (returned to the caller, so never reused): flags
-        (terminated, truncated, numerical, landed, success), rewards and the info block."""
+        (terminated, truncated, numerical, landed, success, done), rewards and the info block."""
         n = self.num_envs
         # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
         # stall on 4K aliasing, 5 times slower here.
-        flags = np.empty((5, n + 64), dtype=bool)[:, :n]
+        flags = np.empty((6, n + 64), dtype=bool)[:, :n]
         return flags, np.empty(n), np.empty((C.N_INFO, n + 8))[:, :n]
 
     def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
@@ -236,7 +235,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                                self._max_steps, self.config.success_tilt_deg,
                                self.config.task is Task.LAND_FLAT,
                                flags[0], flags[1], flags[2], flags[3], flags[4], rewards, block)
-        return (*flags, rewards, block, ended)
+        return (*flags[:5], rewards, block, ended)
 
     def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
                numerical: NDArray[np.bool_], landed: NDArray[np.bool_],
