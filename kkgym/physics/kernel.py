@@ -589,10 +589,9 @@ def flying_rows(b: NDArray[np.float64]) -> NDArray[np.int64]:
     n = b.shape[0]
     rows = np.empty(n, dtype=np.int64)
     m = 0
-    for i in range(n):
-        if b[i, B_STATUS] == FLYING:
-            rows[m] = i
-            m += 1
+    for i in range(n):  # branch-free: every row is written, only FLYING ones are kept
+        rows[m] = i
+        m += b[i, B_STATUS] == FLYING
     return rows[:m]
 
 
