@@ -99,12 +99,15 @@ class _AutoParallel:
     waits for the slowest thread's time slice (measured on this project's 2-core machine: 7 ms
     instead of 0.4 ms at 1024 envs). Both paths give the same numbers, so choosing by measurement
     changes speed only, never results. Below MIN_ROWS rows the serial step is used; otherwise each
-    path is timed over PROBE steps, the faster is used, and both are timed again every REPROBE
-    steps (the load on a machine changes).
+    path is timed over PROBE steps, the faster is used, and both are timed again after 64, 256 and
+    1024 steps, then every REPROBE steps: the load on a machine changes, and on a virtual machine
+    an idle core can take milliseconds to wake for many steps (seen here: the threaded step at 8 ms
+    for its first 30 steps, then 0.4 ms), so a first timing alone can pick the wrong path.
     """
 
     MIN_ROWS = 64
     PROBE = 8
+    FIRST_REPROBE = 64
     REPROBE = 2000
 
     def __init__(self, n: int) -> None:
@@ -113,6 +116,7 @@ class _AutoParallel:
         self.samples: dict[bool, list[float]] = {False: [], True: []}
         self.current = False
         self.count = 0
+        self.next_probe = self.FIRST_REPROBE  # the step count of the next re-timing
 
     def choose(self) -> bool:
         if not self.enabled:
@@ -121,7 +125,8 @@ class _AutoParallel:
         for mode in (True, False):  # probe each path until it has PROBE samples
             if len(self.samples[mode]) < self.PROBE:
                 return mode
-        if self.count % self.REPROBE == 0:  # time both again
+        if self.count >= self.next_probe:  # time both again
+            self.next_probe = self.count + min(3 * self.count, self.REPROBE)
             self.samples = {False: [], True: []}
             self.best = {}
             return True

@@ -162,20 +162,32 @@ def test_automatic_parallel_choice_probes_both_paths_and_keeps_the_faster() -> N
     auto = _AutoParallel(1024)
     if not auto.enabled:
         pytest.skip("numba has one thread here")
-    seen = []
-    for _ in range(2 * auto.PROBE):
-        mode = auto.choose()
-        seen.append(mode)
-        auto.record(mode, 1e-3 if mode else 4e-3)  # threads 4 times faster
-    assert seen.count(True) == auto.PROBE and seen.count(False) == auto.PROBE
-    assert all(auto.choose() for _ in range(100))
-    # The load changes: threads now slow. After the next re-probe the serial path is kept.
-    while auto.count % auto.REPROBE != auto.REPROBE - 1:
-        auto.choose()
-    for _ in range(2 * auto.PROBE):
-        mode = auto.choose()
-        auto.record(mode, 8e-3 if mode else 4e-3)
-    assert not any(auto.choose() for _ in range(100))
+
+    def drive(steps: int, t_threads: float, t_serial: float) -> tuple[list[bool], list[int]]:
+        """Steps as the engine takes them (timing only the probe steps); returns the paths used
+        and the steps at which a re-timing began."""
+        used, starts = [], []
+        for _ in range(steps):
+            timed_before = auto.probing
+            mode = auto.choose()
+            if auto.probing:
+                if not timed_before:
+                    starts.append(auto.count)
+                auto.record(mode, t_threads if mode else t_serial)
+            used.append(mode)
+        return used, starts
+
+    used, _ = drive(2 * auto.PROBE, 1e-3, 4e-3)  # threads 4 times faster
+    assert used.count(True) == auto.PROBE and used.count(False) == auto.PROBE
+    used, starts = drive(auto.FIRST_REPROBE - 2 * auto.PROBE - 1, 1e-3, 4e-3)
+    assert all(used) and starts == []
+    # The load changes: threads now slow. From the next re-timing (step 64) on, the serial path.
+    used, starts = drive(100, 8e-3, 4e-3)
+    assert starts == [auto.FIRST_REPROBE]
+    assert not any(used[2 * auto.PROBE:])
+    # Re-timed at 64, 256 and 1024 steps, then every REPROBE steps.
+    _, starts = drive(3 * auto.REPROBE, 8e-3, 4e-3)
+    assert starts[:2] == [256, 1024] and np.all(np.diff(starts[1:]) == auto.REPROBE)
     assert not _AutoParallel(8).enabled  # small batches are stepped serially
 
 
