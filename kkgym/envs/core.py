@@ -570,55 +570,72 @@ I_LANDING_TILT = I_TERMS + 5  # deg
 I_LANDING_SPEED = I_LANDING_TILT + 1  # m/s
 I_FALL_TIME = I_LANDING_SPEED + 1  # s
 N_INFO = I_FALL_TIME + 1
+#: Rows of the flags written by :func:`outcomes`.
+F_TERMINATED = 0
+F_TRUNCATED = 1
+F_NUMERICAL = 2
+F_LANDED = 3
+F_SUCCESS = 4
+F_DONE = 5
+N_FLAGS = 6
+
+
+@_jit_inline
+def _outcome_row(i: int, restart: bool, b: NDArray[np.float64], terms: NDArray[np.float64],
+                 diag: NDArray[np.float64], steps: NDArray[np.int64], max_time: float,
+                 max_steps: int, success_tilt_deg: float, is_flat: bool, flags: NDArray[np.bool_],
+                 rewards: NDArray[np.float64], info: NDArray[np.float64]) -> bool:
+    """Row i's outcome (see :func:`outcomes`); returns whether its episode ended."""
+    st = b[i, K.B_STATUS]
+    tilt_deg = math.degrees(diag[i, D_TILT])
+    term = False
+    trunc = False
+    num = False
+    if restart:
+        rewards[i] = 0.0
+    else:
+        term = st == K.LANDED
+        num = st == K.NUMERICAL_ERROR
+        trunc = (num or b[i, K.B_T] >= max_time - 1e-9) and not term
+        if max_steps >= 0 and steps[i] >= max_steps:
+            trunc = True
+        rewards[i] = terms[i, R_TOTAL]
+    end = term or trunc
+    land = end and st == K.LANDED
+    flags[F_TERMINATED, i] = term
+    flags[F_TRUNCATED, i] = trunc
+    flags[F_NUMERICAL, i] = num
+    flags[F_LANDED, i] = land
+    flags[F_SUCCESS, i] = land and is_flat and tilt_deg <= success_tilt_deg
+    flags[F_DONE, i] = end
+    info[I_TILT_DEG, i] = tilt_deg
+    info[I_HEIGHT, i] = b[i, K.B_Y + 12]
+    info[I_CLEARANCE, i] = diag[i, D_CLEARANCE]
+    info[I_TIME, i] = b[i, K.B_T]
+    for j in range(5):
+        info[I_TERMS + j, i] = terms[i, j]
+    info[I_LANDING_TILT, i] = tilt_deg if land else 0.0
+    info[I_LANDING_SPEED, i] = diag[i, D_SPEED] if land else 0.0
+    info[I_FALL_TIME, i] = b[i, K.B_T] if land else 0.0
+    return end
 
 
 @_jit_rows
 def outcomes(b: NDArray[np.float64], terms: NDArray[np.float64], diag: NDArray[np.float64],
              steps: NDArray[np.int64], restart: NDArray[np.bool_], max_time: float,
-             max_steps: int, success_tilt_deg: float, is_flat: bool,
-             terminated: NDArray[np.bool_], truncated: NDArray[np.bool_],
-             numerical: NDArray[np.bool_], landed: NDArray[np.bool_], success: NDArray[np.bool_],
+             max_steps: int, success_tilt_deg: float, is_flat: bool, flags: NDArray[np.bool_],
              rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
-    """After a batch step, per row: terminated (landed), truncated (a numerical error, the time
-    limit, or max_steps when >= 0: Gymnasium's TimeLimit truncates at the step limit even when the
-    episode also terminated), numerical, landed and success (where the episode ended), the reward,
-    and the info block (N_INFO, N). Rows in ``restart`` were not stepped (NEXT_STEP autoreset):
-    all False, reward 0. Returns how many rows ended."""
-    n = b.shape[0]
+    """After a batch step, per row: the flags (N_FLAGS, N): terminated (landed), truncated (a
+    numerical error, the time limit, or max_steps when >= 0: Gymnasium's TimeLimit truncates at
+    the step limit even when the episode also terminated), numerical, landed and success (where
+    the episode ended), done (terminated or truncated); the reward; and the info block (N_INFO, N).
+    Rows in ``restart`` were not stepped (NEXT_STEP autoreset): all False, reward 0. Returns how
+    many rows ended."""
     ended = 0
-    for i in range(n):
-        st = b[i, K.B_STATUS]
-        tilt_deg = math.degrees(diag[i, D_TILT])
-        term = False
-        trunc = False
-        num = False
-        if restart[i]:
-            rewards[i] = 0.0
-        else:
-            term = st == K.LANDED
-            num = st == K.NUMERICAL_ERROR
-            trunc = (num or b[i, K.B_T] >= max_time - 1e-9) and not term
-            if max_steps >= 0 and steps[i] >= max_steps:
-                trunc = True
-            rewards[i] = terms[i, R_TOTAL]
-        terminated[i] = term
-        truncated[i] = trunc
-        numerical[i] = num
-        end = term or trunc
-        if end:
+    for i in range(b.shape[0]):
+        if _outcome_row(i, restart[i], b, terms, diag, steps, max_time, max_steps,
+                        success_tilt_deg, is_flat, flags, rewards, info):
             ended += 1
-        land = end and st == K.LANDED
-        landed[i] = land
-        success[i] = land and is_flat and tilt_deg <= success_tilt_deg
-        info[I_TILT_DEG, i] = tilt_deg
-        info[I_HEIGHT, i] = b[i, K.B_Y + 12]
-        info[I_CLEARANCE, i] = diag[i, D_CLEARANCE]
-        info[I_TIME, i] = b[i, K.B_T]
-        for j in range(5):
-            info[I_TERMS + j, i] = terms[i, j]
-        info[I_LANDING_TILT, i] = tilt_deg if land else 0.0
-        info[I_LANDING_SPEED, i] = diag[i, D_SPEED] if land else 0.0
-        info[I_FALL_TIME, i] = b[i, K.B_T] if land else 0.0
     return ended
 
 
@@ -717,6 +734,71 @@ N_DRAWS = 10
 KEY_SCALE = 9007199254740992.0  # 2^53
 
 
+@_jit_rows
+def _step_chunk_out(rows: NDArray[np.int64], start: int, cnt: int, b: NDArray[np.float64],
+                    actions: NDArray[np.float32], cfg: NDArray[np.float64],
+                    rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
+                    terms: NDArray[np.float64], diag: NDArray[np.float64],
+                    ws: NDArray[np.float64], steps: NDArray[np.int64], max_time: float,
+                    max_steps: int, success_tilt_deg: float, is_flat: bool,
+                    flags: NDArray[np.bool_], rewards: NDArray[np.float64],
+                    info: NDArray[np.float64]) -> None:
+    """:func:`_step_chunk`, then each row's step count and outcome, by the thread that stepped it
+    (so its rows stay in that core's cache)."""
+    _step_chunk(rows, start, cnt, b, actions, cfg, rng, work, obs, terms, diag, ws)
+    for k in range(start, start + cnt):
+        i = rows[k]
+        steps[i] += 1
+        _outcome_row(i, False, b, terms, diag, steps, max_time, max_steps, success_tilt_deg,
+                     is_flat, flags, rewards, info)
+
+
+@_jit
+def _step_out(rows: NDArray[np.int64], b: NDArray[np.float64], actions: NDArray[np.float32],
+              cfg: NDArray[np.float64], rng: NDArray[np.uint64], work: NDArray[np.float64],
+              obs: NDArray[np.float32], terms: NDArray[np.float64], diag: NDArray[np.float64],
+              steps: NDArray[np.int64], max_time: float, max_steps: int, success_tilt_deg: float,
+              is_flat: bool, flags: NDArray[np.bool_], rewards: NDArray[np.float64],
+              info: NDArray[np.float64]) -> None:
+    """:func:`_step_chunk_out` over the listed rows, in one thread."""
+    m = rows.shape[0]
+    ws = np.empty(K.WORKSPACE)
+    for c in range(0, m, K.LANES):
+        _step_chunk_out(rows, c, min(K.LANES, m - c), b, actions, cfg, rng, work, obs, terms, diag,
+                        ws, steps, max_time, max_steps, success_tilt_deg, is_flat, flags, rewards,
+                        info)
+
+
+@_jit_parallel
+def _step_out_parallel(rows: NDArray[np.int64], b: NDArray[np.float64],
+                       actions: NDArray[np.float32], cfg: NDArray[np.float64],
+                       rng: NDArray[np.uint64], work: NDArray[np.float64],
+                       obs: NDArray[np.float32], terms: NDArray[np.float64],
+                       diag: NDArray[np.float64], steps: NDArray[np.int64], max_time: float,
+                       max_steps: int, success_tilt_deg: float, is_flat: bool,
+                       flags: NDArray[np.bool_], rewards: NDArray[np.float64],
+                       info: NDArray[np.float64]) -> None:
+    """:func:`_step_out` with the blocks of rows shared among threads: the same numbers."""
+    m = rows.shape[0]
+    nblk = (m + K.LANES - 1) // K.LANES
+    wss = np.empty((nblk, K.WORKSPACE))
+    for c in nb.prange(nblk):
+        s = c * K.LANES
+        _step_chunk_out(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag,
+                        wss[c], steps, max_time, max_steps, success_tilt_deg, is_flat, flags,
+                        rewards, info)
+
+
+#: Columns of an episode's ten uniform draws (kkgym.envs.engine draws them): three for the torus,
+#: six for the initial state (start_rows' u), one scaled by KEY_SCALE to the in-step generator's
+#: 53-bit key.
+U_PARAMS = 0
+U_STATE = 3
+U_KEY = 9
+N_DRAWS = 10
+KEY_SCALE = 9007199254740992.0  # 2^53
+
+
 @_jit
 def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                 cfg: NDArray[np.float64], rng: NDArray[np.uint64], work: NDArray[np.float64],
@@ -730,24 +812,32 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
     costs about a microsecond; a 1024-env step has ~400 us in all). The rows listed in ``rows``
     (those flagged in ``restart``: NEXT_STEP's autoreset) are held out of the step, then started
     as :func:`start_rows` starts them, from their draws (N_DRAWS uniforms per row), overrides,
-    packed tori and torque bounds; every other FLYING row is stepped (:func:`step_batch_parallel`
-    when ``par``, else :func:`step_batch`); every row's step count advances; then
-    :func:`outcomes`, with flags (6, N) = terminated, truncated, numerical, landed, success, and
-    done (terminated or truncated).
-    Returns the number of rows that ended; -1 when an action is not finite (nothing is changed);
-    -2 - k when restart k would start touching the bottom (the step is done and the restarts
-    before k are started)."""
+    packed tori and torque bounds; every other FLYING row is stepped (shared among threads when
+    ``par``); every row's step count advances; and every row's outcome is written as
+    :func:`outcomes` writes it, flags (N_FLAGS, N). The same numbers as step_batch, start_rows and
+    outcomes called in turn. Returns the number of rows that ended; -1 when an action is not
+    finite (nothing is changed); -2 - k when restart k would start touching the bottom (the step
+    is done and the restarts before k are started)."""
     if not actions_finite(actions):
         return -1
     m = rows.shape[0]
     for k in range(m):
         b[rows[k], K.B_STATUS] = K.LANDED  # not FLYING: left alone by the step
+    fly = K.flying_rows(b)
     if par:
-        _step_flying_parallel(b, actions, cfg, rng, work, obs, terms, diag)
+        _step_out_parallel(fly, b, actions, cfg, rng, work, obs, terms, diag, steps, max_time,
+                           max_steps, success_tilt_deg, is_flat, flags, rewards, info)
     else:
-        _step_flying(b, actions, cfg, rng, work, obs, terms, diag)
-    for i in range(steps.shape[0]):
-        steps[i] += 1  # rows not FLYING too; a restarted row is set to 0
+        _step_out(fly, b, actions, cfg, rng, work, obs, terms, diag, steps, max_time, max_steps,
+                  success_tilt_deg, is_flat, flags, rewards, info)
+    n = b.shape[0]
+    nf = fly.shape[0]
+    j = 0
+    for i in range(n):  # the rows not stepped count the step too (restarts are then set to 0)
+        if j < nf and fly[j] == i:
+            j += 1
+        else:
+            steps[i] += 1
     if m > 0:
         keys = np.empty(m, dtype=np.uint64)
         for k in range(m):
@@ -756,10 +846,16 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                          cfg, rng, work, obs, terms, diag, steps)
         if bad >= 0:
             return -2 - bad
-    ended = outcomes(b, terms, diag, steps, restart, max_time, max_steps, success_tilt_deg,
-                     is_flat, flags[0], flags[1], flags[2], flags[3], flags[4], rewards, info)
-    for i in range(b.shape[0]):
-        flags[5, i] = flags[0, i] or flags[1, i]
+    j = 0
+    for i in range(n):
+        if j < nf and fly[j] == i:
+            j += 1
+        else:
+            _outcome_row(i, restart[i], b, terms, diag, steps, max_time, max_steps,
+                         success_tilt_deg, is_flat, flags, rewards, info)
+    ended = 0
+    for i in range(n):
+        ended += flags[F_DONE, i]
     return ended
 
 

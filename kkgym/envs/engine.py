@@ -349,7 +349,7 @@ class Engine:
         if rows.size:
             self._set_params(rows, params, -2 - ended if ended < -1 else len(rows))
         if ended < -1:
-            raise self._refused(rows, bad, v, params)
+            raise self._refused(rows, -2 - ended, v, params)
         return ended
 
     # ----- step ---------------------------------------------------------------------------------

@@ -100,9 +100,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._none = np.zeros(0, dtype=np.int64)
         ones = np.ones(self.num_envs, dtype=bool)
         ones.flags.writeable = False
-        self._all_masks = {"_" + k: ones for k in _PER_STEP_INFO}
-        self._zeros = np.zeros(self.num_envs)
-        self._zeros.flags.writeable = False
+        zeros = np.zeros(self.num_envs)
+        zeros.flags.writeable = False
+        self._constant_infos: dict[str, Any] = {k: None for k in _PER_STEP_INFO}  # key order
+        self._constant_infos.update({"reward_regime": zeros, **{"_" + k: ones for k in _PER_STEP_INFO}})
         self._restart_rows = self._none  # rows to restart at the next step (NEXT_STEP)
         self._started = False
         self._record = self.config.task is not Task.LAND_FLAT
@@ -223,7 +224,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         n = self.num_envs
         # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
         # stall on 4K aliasing, 5 times slower here.
-        flags = np.empty((6, n + 64), dtype=bool)[:, :n]
+        flags = np.empty((C.N_FLAGS, n + 64), dtype=bool)[:, :n]
         return flags, np.empty(n), np.empty((C.N_INFO, n + 8))[:, :n]
 
     def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
@@ -233,8 +234,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         flags, rewards, block = self._outcome_arrays()
         ended = self._outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
                                self._max_steps, self.config.success_tilt_deg,
-                               self.config.task is Task.LAND_FLAT,
-                               flags[0], flags[1], flags[2], flags[3], flags[4], rewards, block)
+                               self.config.task is Task.LAND_FLAT, flags, rewards, block)
         return (*flags[:5], rewards, block, ended)
 
     def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
@@ -245,19 +245,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         every step (all True, and the zero regime reward of the land-flat task) are shared
         read-only arrays, built once."""
         e = self._engine
-        infos: dict[str, Any] = {
-            "tilt_deg": block[C.I_TILT_DEG],
-            "height": block[C.I_HEIGHT],
-            "clearance": block[C.I_CLEARANCE],
-            "time": block[C.I_TIME],
-            "reward_tilt": block[C.I_TERMS],
-            "reward_rate": block[C.I_TERMS + 1],
-            "reward_effort": block[C.I_TERMS + 2],
-            "reward_task": block[C.I_TERMS + 3],
-            "reward_terminal": block[C.I_TERMS + 4],
-            "reward_regime": self._zeros,
-            **self._all_masks,
-        }
+        infos: dict[str, Any] = self._constant_infos.copy()
+        (infos["tilt_deg"], infos["height"], infos["clearance"], infos["time"], infos["reward_tilt"],
+         infos["reward_rate"], infos["reward_effort"], infos["reward_task"],
+         infos["reward_terminal"]) = block[:C.I_TERMS + 5]
         if done is not None:
             landed_mask = landed.copy()
             landed_mask.flags.writeable = False

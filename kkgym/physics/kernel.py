@@ -401,8 +401,8 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
 # lane takes the k RK4 steps advance_row would take (k from the same rate bound, up to BLOCK_K);
 # lanes needing fewer idle while the others finish. A lane leaves the block path at the first
 # substep where it needs more than BLOCK_K steps, where a step ends needing a finer one, or where
-# its lowest possible point reaches the bottom: it is then finished by :func:`advance_row` from the
-# state at the start of that substep. Both paths do the same IEEE operations in the same order, so
+# a step ends touching the bottom: it is then finished by :func:`advance_row` from the state at the
+# start of that substep (which locates the contact). Both paths do the same IEEE operations in the same order, so
 # every row gets bit for bit what :func:`advance_row` alone gives it (tests/physics/
 # test_block_path.py checks this, fallbacks included).
 LANES = 8
@@ -412,7 +412,7 @@ _WT = N_STATE  # time
 _WP = _WT + 1  # packed params, N_PARAMS rows
 _WU = _WP + N_PARAMS  # torque, 3 rows
 _WRC = _WU + 3  # rate coefficients of _subdivision, 4 rows
-_WNEAR = _WRC + 4  # R + r: below this height contact is possible
+_WNEAR = _WRC + 4  # R + r: below this height contact is possible (the exact test is made there)
 _WACT = _WNEAR + 1  # 1.0 while the lane is on the block path
 _WFAIL = _WACT + 1  # the substep at which it left (nsub if it never did)
 _WY0 = _WFAIL + 1  # state at the start of the substep, N_STATE rows
@@ -432,6 +432,16 @@ def _lane_state(ws: NDArray[np.float64], o: int) -> Vec:
     return (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
             ws[o + 6 * W], ws[o + 7 * W], ws[o + 8 * W], ws[o + 9 * W], ws[o + 10 * W],
             ws[o + 11 * W], ws[o + 12 * W])
+
+
+@_jit_inline
+def _lane_p(ws: NDArray[np.float64], L: int) -> Params:
+    W = LANES
+    o = _WP * W + L
+    return (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
+            ws[o + 6 * W], ws[o + 7 * W], ws[o + 8 * W], ws[o + 9 * W], ws[o + 10 * W],
+            ws[o + 11 * W], ws[o + 12 * W], ws[o + 13 * W], ws[o + 14 * W], ws[o + 15 * W],
+            ws[o + 16 * W])
 
 
 @_jit_inline
@@ -474,18 +484,18 @@ def _block_step_impl(ws: NDArray[np.float64], m: float, s: float, land: bool, fi
     W = LANES
     for L in range(W):
         y = _lane_state(ws, L)
-        o = _WP * W + L
-        p = (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
-             ws[o + 6 * W], ws[o + 7 * W], ws[o + 8 * W], ws[o + 9 * W], ws[o + 10 * W],
-             ws[o + 11 * W], ws[o + 12 * W], ws[o + 13 * W], ws[o + 14 * W], ws[o + 15 * W],
-             ws[o + 16 * W])
+        p = _lane_p(ws, L)
         t = ws[_WT * W + L]
         hk = ws[_WHK * W + L]
         u = _WU * W + L
         wn = _rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk, fixed)
         x = _step_x(wn, _lane_rc(ws, L), hk)
         on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
-        good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L])
+        # Below R + r contact is possible: the lane stays only while its exact clearance is
+        # positive (where advance_row would go on too); at contact the scalar path redoes the
+        # substep and locates it.
+        good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L]
+                                 and _clearance(wn, _lane_p(ws, L)) <= 0.0)
         keep = on and good
         fail = on and not good
         for j in range(N_STATE):

@@ -108,3 +108,25 @@ def test_a_lane_that_leaves_the_block_path_is_finished_on_the_scalar_path() -> N
     K.advance_scalar(ref, 1.0 / 120, 8, True)
     np.testing.assert_array_equal(b, ref)
     assert np.all(np.isfinite(b[:, :N_STATE]))
+
+
+def test_lanes_in_contact_range_stay_on_the_block_path_until_they_touch() -> None:
+    """Below R + r above the bottom contact is possible; a lane stays on the block path there while
+    its clearance is positive, and leaves it at the substep where a step ends touching (the scalar
+    path then locates the contact). Numbers as the scalar path's."""
+    p = TorusParams()
+    rows = []
+    for i in range(8):
+        z = p.r + (0.003 if i == 0 else 0.5 * p.R)  # all below R + r; row 0 lands within 8 substeps
+        rows.append(make_state(velocity=(0.0, 0.0, -0.12), omega=(0.2, -0.1, 0.5),
+                               quat=quat_from_tilt(0.02, 0.0), position=(0.0, 0.0, z)))
+    b = simulate.make_buffer(p, np.array(rows))
+    assert np.all(b[:, 12] < p.R + p.r)
+    ref = b.copy()
+    ws = np.zeros(K._WROWS * K.LANES)
+    K._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
+    fail = ws[K._WFAIL * K.LANES:(K._WFAIL + 1) * K.LANES]
+    assert 0 < fail[0] < 8 and b[0, K.B_STATUS] == K.LANDED
+    assert np.all(fail[1:] == 8) and np.all(b[1:, K.B_STATUS] == K.FLYING)
+    K.advance_scalar(ref, 1.0 / 120, 8, True)
+    np.testing.assert_array_equal(b, ref)
