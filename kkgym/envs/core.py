@@ -807,7 +807,8 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                 over: NDArray[np.float64], packed: NDArray[np.float64], bound: NDArray[np.float64],
                 lim: NDArray[np.float64], restart: NDArray[np.bool_], max_time: float,
                 max_steps: int, success_tilt_deg: float, is_flat: bool, flags: NDArray[np.bool_],
-                rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
+                rewards: NDArray[np.float64], info: NDArray[np.float64],
+                ended_rows: NDArray[np.int64]) -> int:
     """The vector env's whole step in one call (from Python each call and each array argument
     costs about a microsecond; a 1024-env step has ~400 us in all). The rows listed in ``rows``
     (those flagged in ``restart``: NEXT_STEP's autoreset) are held out of the step, then started
@@ -815,9 +816,10 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
     packed tori and torque bounds; every other FLYING row is stepped (shared among threads when
     ``par``); every row's step count advances; and every row's outcome is written as
     :func:`outcomes` writes it, flags (N_FLAGS, N). The same numbers as step_batch, start_rows and
-    outcomes called in turn. Returns the number of rows that ended; -1 when an action is not
-    finite (nothing is changed); -2 - k when restart k would start touching the bottom (the step
-    is done and the restarts before k are started)."""
+    outcomes called in turn. Returns the number e of rows that ended, their indices in
+    ended_rows[:e] and the number of them that ended in a numerical error in ended_rows[N]; -1
+    when an action is not finite (nothing is changed); -2 - k when restart k would start touching
+    the bottom (the step is done and the restarts before k are started)."""
     if not actions_finite(actions):
         return -1
     m = rows.shape[0]
@@ -854,8 +856,12 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
             _outcome_row(i, restart[i], b, terms, diag, steps, max_time, max_steps,
                          success_tilt_deg, is_flat, flags, rewards, info)
     ended = 0
+    numerical = 0
     for i in range(n):
+        ended_rows[ended] = i
         ended += flags[F_DONE, i]
+        numerical += flags[F_NUMERICAL, i]
+    ended_rows[n] = numerical
     return ended
 
 

@@ -324,12 +324,14 @@ class Engine:
     def step_vector(self, actions: NDArray[np.float32], rows: NDArray[np.int64],
                     gens: list[np.random.Generator], restart: NDArray[np.bool_],
                     max_steps: int, flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-                    info: NDArray[np.float64]) -> int:
+                    info: NDArray[np.float64], ended_rows: NDArray[np.int64]) -> int:
         """The vector env's step in one compiled call (:func:`kkgym.envs.core.vector_step`): rows
         (flagged in ``restart``) start new episodes drawn from their generators instead of being
         stepped, every other FLYING row is stepped, and the outcome of every row goes into flags
-        (terminated, truncated, numerical, landed, success), rewards and the info block. Returns
-        how many rows ended. Raises ValueError, changing nothing, if an action is not finite."""
+        (terminated, truncated, numerical, landed, success, done), rewards and the info block.
+        Returns how many rows ended (their indices and numerical-error count in ended_rows, as
+        :func:`kkgym.envs.core.vector_step` writes them). Raises ValueError, changing nothing, if
+        an action is not finite."""
         if rows.size and not self._finite(actions):  # before the draws, which change the generators
             raise_nonfinite(actions)
         v, packed, bound, params = self._restart_inputs(rows, gens)
@@ -341,7 +343,8 @@ class Engine:
         ended = int(self._vector_step(  # type: ignore[call-overload]
             par, self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag,
             self.steps, rows, v, self._no_override, packed, bound, self._lim, restart,
-            c.max_episode_time, max_steps, c.success_tilt_deg, self._is_flat, flags, rewards, info))
+            c.max_episode_time, max_steps, c.success_tilt_deg, self._is_flat, flags, rewards, info,
+            ended_rows))
         if timed:
             auto.record(par, time.perf_counter() - t0)
         if ended == -1:

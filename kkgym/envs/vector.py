@@ -105,6 +105,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._constant_infos: dict[str, Any] = {k: None for k in _PER_STEP_INFO}  # key order
         self._constant_infos.update({"reward_regime": zeros, **{"_" + k: ones for k in _PER_STEP_INFO}})
         self._restart_rows = self._none  # rows to restart at the next step (NEXT_STEP)
+        self._ended_rows = np.empty(self.num_envs + 1, dtype=np.int64)  # see core.vector_step
         self._started = False
         self._record = self.config.task is not Task.LAND_FLAT
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
@@ -189,15 +190,18 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         rows = self._restart_rows
         restart = self._done if rows.size else self._no_rows
         flags, rewards, info_block = self._outcome_arrays()
+        ended_rows = self._ended_rows
         ended = e.step_vector(a32, rows, self._gens, restart, self._max_steps, flags, rewards,
-                              info_block)
-        terminated, truncated, numerical, landed, success, done = flags
+                              info_block, ended_rows)
+        terminated, truncated = flags[C.F_TERMINATED], flags[C.F_TRUNCATED]
+        done = flags[C.F_DONE]
         if self._record:
             for i in rows.tolist():
                 self._paths[i] = [e.buf[i, :N_STATE].copy()]
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
-        infos = self._infos(info_block, done if ended else None, numerical, landed, success)
+        infos = self._infos(info_block, done if ended else None, flags[C.F_NUMERICAL],
+                            flags[C.F_LANDED], flags[C.F_SUCCESS], int(ended_rows[-1]))
         if "regime" in infos:
             task = self.config.task
             bonus = np.array([e.weights.regime_reward(task, r) if d else 0.0  # type: ignore[arg-type]
@@ -208,11 +212,11 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         if not next_step and ended:
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
             infos["_final_obs"] = done.copy()
-            self._autoreset(np.flatnonzero(done))
+            self._autoreset(ended_rows[:ended].copy())
             obs = e.obs.copy()
         if next_step and ended:
             self._done = done  # this step's own array: nothing else writes it
-            self._restart_rows = np.flatnonzero(done)
+            self._restart_rows = ended_rows[:ended].copy()
         else:
             self._done = self._no_rows.copy()
             self._restart_rows = self._none
@@ -239,11 +243,12 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
 
     def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
                numerical: NDArray[np.bool_], landed: NDArray[np.bool_],
-               success: NDArray[np.bool_]) -> dict[str, Any]:
+               success: NDArray[np.bool_], n_numerical: int = -1) -> dict[str, Any]:
         """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``,
         None when none did), the end-of-episode keys with their masks. The masks that are the same
         every step (all True, and the zero regime reward of the land-flat task) are shared
-        read-only arrays, built once."""
+        read-only arrays, built once. ``n_numerical``: how many ended in a numerical error (-1:
+        count them here)."""
         e = self._engine
         infos: dict[str, Any] = self._constant_infos.copy()
         (infos["tilt_deg"], infos["height"], infos["clearance"], infos["time"], infos["reward_tilt"],
@@ -261,7 +266,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                 "landing_speed": block[C.I_LANDING_SPEED], "_landing_speed": landed_mask,
                 "fall_time": block[C.I_FALL_TIME], "_fall_time": landed_mask,
             })
-            if numerical.any():
+            if n_numerical > 0 or (n_numerical < 0 and numerical.any()):
                 infos["numerical_error"] = numerical & done
                 infos["_numerical_error"] = infos["numerical_error"].copy()
             if self._record:
