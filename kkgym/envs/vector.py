@@ -14,7 +14,6 @@ from numpy.typing import NDArray
 from kkgym.envs import core as C
 from kkgym.envs.config import OBS_DIM, EnvConfig, Task
 from kkgym.envs.engine import Engine
-from kkgym.physics import kernel as K
 from kkgym.physics.state import N_STATE
 
 _PER_STEP_INFO = ("tilt_deg", "height", "clearance", "time", "reward_tilt", "reward_rate",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -67,8 +68,10 @@ _jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="nump
 # Without numba's reference counting (NRT): for functions that allocate no array. With it, every
 # array a function is passed, and every array argument of an inlined helper, costs an atomic
 # increment and decrement per call; per row of the batch step that was ~25 % of its time, and the
-# threads of the parallel step contend for the same counters.
-_jit_rows = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+# threads of the parallel step contend for the same counters. (``_nrt`` is numba's own flag, not in
+# its type stubs; a function compiled so that allocates fails to compile, so misuse cannot pass.)
+_NO_NRT: dict[str, Any] = {"_nrt": False}
+_jit_rows = nb.njit(cache=True, nogil=True, error_model="numpy", **_NO_NRT)
 
 # The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
 # compiler needs no aliasing analysis (array-based stages were 2x slower here).
@@ -402,8 +405,8 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
 # lanes needing fewer idle while the others finish. A lane leaves the block path at the first
 # substep where it needs more than BLOCK_K steps, where a step ends needing a finer one, or where
 # a step ends touching the bottom: it is then finished by :func:`advance_row` from the state at the
-# start of that substep (which locates the contact). Both paths do the same IEEE operations in the same order, so
-# every row gets bit for bit what :func:`advance_row` alone gives it (tests/physics/
+# start of that substep (which locates the contact). Both paths do the same IEEE operations in the
+# same order, so every row gets bit for bit what :func:`advance_row` alone gives it (tests/physics/
 # test_block_path.py checks this, fallbacks included).
 LANES = 8
 #: Most RK4 steps per substep on the block path.
