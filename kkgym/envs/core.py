@@ -18,6 +18,8 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from kkgym.physics import kernel as K
@@ -82,6 +84,18 @@ OBS_DIM = 13
 NOISE_CLIP = 4.0
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@intrinsic
+def _call_next_double(typingctx: object, fn: object, state: object) -> object:
+    """next_double(state) of a numpy BitGenerator, given the addresses of its C function and its
+    state (``bit_generator.ctypes``): what Generator.random draws per element."""
+    def codegen(context: object, builder: ir.IRBuilder, sig: object, args: list[ir.Value]) -> ir.Value:
+        i8p = ir.IntType(8).as_pointer()
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.DoubleType(), [i8p]).as_pointer())
+        return builder.call(f, [builder.inttoptr(args[1], i8p)])
+    return nb.types.float64(nb.types.int64, nb.types.int64), codegen
+
 _jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 #: For functions that allocate no array: see kkgym.physics.kernel._jit_rows.
 _jit_rows = K._jit_rows
@@ -808,18 +822,21 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                 lim: NDArray[np.float64], restart: NDArray[np.bool_], max_time: float,
                 max_steps: int, success_tilt_deg: float, is_flat: bool, flags: NDArray[np.bool_],
                 rewards: NDArray[np.float64], info: NDArray[np.float64],
-                ended_rows: NDArray[np.int64]) -> int:
+                ended_rows: NDArray[np.int64], gen_ptrs: NDArray[np.int64]) -> int:
     """The vector env's whole step in one call (from Python each call and each array argument
     costs about a microsecond; a 1024-env step has ~400 us in all). The rows listed in ``rows``
     (those flagged in ``restart``: NEXT_STEP's autoreset) are held out of the step, then started
     as :func:`start_rows` starts them, from their draws (N_DRAWS uniforms per row), overrides,
-    packed tori and torque bounds; every other FLYING row is stepped (shared among threads when
-    ``par``); every row's step count advances; and every row's outcome is written as
-    :func:`outcomes` writes it, flags (N_FLAGS, N). The same numbers as step_batch, start_rows and
-    outcomes called in turn. Returns the number e of rows that ended, their indices in
-    ended_rows[:e] and the number of them that ended in a numerical error in ended_rows[N]; -1
-    when an action is not finite (nothing is changed); -2 - k when restart k would start touching
-    the bottom (the step is done and the restarts before k are started)."""
+    packed tori and torque bounds (where gen_ptrs has N rows, the draws are made here: row i's
+    N_DRAWS uniforms from the BitGenerator whose next_double and state addresses are gen_ptrs[i],
+    the very numbers its Generator's random(N_DRAWS) gives; otherwise they are given); every other
+    FLYING row is stepped (shared among threads when ``par``); every row's step count advances;
+    and every row's outcome is written as :func:`outcomes` writes it, flags (N_FLAGS, N). The same
+    numbers as step_batch, start_rows and outcomes called in turn. Returns the number e of rows
+    that ended, their indices in ended_rows[:e] and the number of them that ended in a numerical
+    error in ended_rows[N]; -1 when an action is not finite (nothing is changed); -2 - k when
+    restart k would start touching the bottom (the step is done and the restarts before k are
+    started)."""
     if not actions_finite(actions):
         return -1
     m = rows.shape[0]
@@ -841,6 +858,11 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
         else:
             steps[i] += 1
     if m > 0:
+        if gen_ptrs.shape[0] == n:
+            for k in range(m):
+                i = rows[k]
+                for j in range(N_DRAWS):
+                    draws[k, j] = _call_next_double(gen_ptrs[i, 0], gen_ptrs[i, 1])  # type: ignore[call-arg]
         keys = np.empty(m, dtype=np.uint64)
         for k in range(m):
             keys[k] = np.uint64(draws[k, U_KEY] * KEY_SCALE)  # truncation, as int() in Python

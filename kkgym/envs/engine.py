@@ -8,6 +8,7 @@ from the generator the caller passes (the single env's ``np_random``, or row i's
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 from collections.abc import Mapping
@@ -82,6 +83,10 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
         )
     return (float(v[0]), float(v[1]), float(v[2]))
 
+
+_capsule_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+_capsule_pointer.restype = ctypes.c_void_p
+_capsule_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
 
 #: An episode's draws: ten uniforms, three for the torus, six for the initial state, and one
 #: scaled to the 53-bit key of the in-step generator (the layout kkgym.envs.core reads).
@@ -178,6 +183,11 @@ class Engine:
         # Scratch and constant inputs of the autoreset's compiled start (one row per env).
         self._draws = np.empty((self.n, _DRAWS))
         self._is_flat = config.task is Task.LAND_FLAT
+        # The compiled draws of the autoreset: per row, the addresses of its generator's
+        # next_double and state, and the generator they belong to (see _point_at).
+        self._gen_ptrs = np.zeros((self.n, 2), dtype=np.int64)
+        self._ptr_owner: list[np.random.Generator | None] = [None] * self.n
+        self._no_ptrs = np.zeros((0, 2), dtype=np.int64)
         self._packed = np.empty((self.n, self._nominal_packed.shape[0]))
         self._bounds = np.empty(self.n)
         self._no_override = np.full((self.n, C.N_OVERRIDE), np.nan)
@@ -295,6 +305,35 @@ class Engine:
             for k in range(count):
                 self.params[int(rows[k])] = params[k]
 
+    def _point_at(self, i: int, gen: np.random.Generator) -> None:
+        """Row i's generator for the compiled draws: the addresses of its BitGenerator's
+        next_double and state, read from its bitgen_t (numpy/random/bitgen.h: state, next_uint64,
+        next_uint32, next_double, next_raw), the struct its ``capsule`` holds (~2 us; the ctypes
+        interface takes ~13 us the first time). The generator itself is kept (in ``_ptr_owner``) so
+        that the addresses stay valid, and compared by identity so that a replaced generator is
+        pointed at anew; a pickled or copied Engine drops them (see __getstate__)."""
+        bitgen = _capsule_pointer(gen.bit_generator.capsule, b"BitGenerator")
+        fields = (ctypes.c_void_p * 5).from_address(bitgen)
+        next_double, state = fields[3], fields[0]
+        if not (bitgen and next_double and state):
+            raise RuntimeError(f"row {i}: the generator's BitGenerator has no next_double/state")
+        self._gen_ptrs[i, 0] = next_double
+        self._gen_ptrs[i, 1] = state
+        self._ptr_owner[i] = gen
+
+    def point_at(self, rows: Any, gens: list[np.random.Generator]) -> None:
+        """Point the compiled draws at the generators of the listed rows (done when they are set,
+        so that a step does not; a step still checks, by identity, and points where needed)."""
+        if not self._randomized:
+            for i in rows:
+                self._point_at(int(i), gens[int(i)])
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_ptr_owner"] = [None] * self.n  # addresses are not valid in another process or copy
+        state["_gen_ptrs"] = np.zeros_like(self._gen_ptrs)
+        return state
+
     def _refused(self, rows: NDArray[np.int64], k: int, draws: NDArray[np.float64],
                  params: list[TorusParams] | None) -> ValueError:
         """The error for restart k, whose torus would start touching the bottom."""
@@ -332,9 +371,20 @@ class Engine:
         Returns how many rows ended (their indices and numerical-error count in ended_rows, as
         :func:`kkgym.envs.core.vector_step` writes them). Raises ValueError, changing nothing, if
         an action is not finite."""
-        if rows.size and not self._finite(actions):  # before the draws, which change the generators
-            raise_nonfinite(actions)
-        v, packed, bound, params = self._restart_inputs(rows, gens)
+        m = rows.size
+        if self._randomized:  # the tori are made from the draws in Python
+            if m and not self._finite(actions):  # before the draws, which change the generators
+                raise_nonfinite(actions)
+            v, packed, bound, params = self._restart_inputs(rows, gens)
+            ptrs = self._no_ptrs
+        else:  # drawn in the compiled step (after its finiteness check), ~1.5 us a row less
+            owner = self._ptr_owner
+            for i in rows.tolist():
+                if gens[i] is not owner[i]:
+                    self._point_at(i, gens[i])
+            v, packed, bound, params = self._draws[:m], self._nominal_rows[:m], \
+                self._nominal_bounds[:m], None
+            ptrs = self._gen_ptrs
         auto = self._auto
         par = auto.choose() if self.parallel is None else self.parallel
         timed = self.parallel is None and auto.probing  # only probe steps are timed
@@ -344,7 +394,7 @@ class Engine:
             par, self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag,
             self.steps, rows, v, self._no_override, packed, bound, self._lim, restart,
             c.max_episode_time, max_steps, c.success_tilt_deg, self._is_flat, flags, rewards, info,
-            ended_rows))
+            ended_rows, ptrs))
         if timed:
             auto.record(par, time.perf_counter() - t0)
         if ended == -1:

@@ -91,6 +91,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
+        self._engine.point_at(range(self.num_envs), self._gens)
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
         self._all_rows = np.ones(self.num_envs, dtype=bool)  # never written
@@ -140,6 +141,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             for i in rows:
                 if seeds[i] is not None:
                     self._gens[i] = np.random.default_rng(seeds[i])
+            self._engine.point_at(rows, self._gens)
         for i in rows:
             self._reset_row(int(i), opts)
         self._done[rows] = False

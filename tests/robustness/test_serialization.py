@@ -89,12 +89,16 @@ def run_vector(env: Any, actions: np.ndarray) -> list[Any]:
 @pytest.mark.parametrize(("num_envs", "mode"), [(4, AutoresetMode.NEXT_STEP),
                                                 (4, AutoresetMode.SAME_STEP),
                                                 (64, AutoresetMode.NEXT_STEP)])
+@pytest.mark.parametrize("randomized", [True, False])
 def test_vector_env_round_trip_mid_episode_steps_identically(num_envs: int, mode: AutoresetMode,
-                                                              pickler: str) -> None:
-    """64 envs take the parallel (prange) path; 4 the serial one."""
+                                                              pickler: str, randomized: bool) -> None:
+    """64 envs take the parallel (prange) path; 4 the serial one. Without randomization the
+    NEXT_STEP autoreset draws in compiled code through the generators' addresses, which the copy
+    must not take over (they would point into the original's generators)."""
     dumps, loads = PICKLERS[pickler]
+    extra = {"gamma_range": (1.1, 1.4)} if randomized else {}
     env = FallingTorusVectorEnv(num_envs=num_envs, autoreset_mode=mode, release_height=0.3,
-                                gamma_range=(1.1, 1.4), obs_noise=0.02)
+                                obs_noise=0.02, **extra)
     env.reset(seed=3)
     rng = np.random.default_rng(1)
     run_vector(env, rng.uniform(-1, 1, (60, num_envs, 3)).astype(np.float32))
@@ -104,6 +108,11 @@ def test_vector_env_round_trip_mid_episode_steps_identically(num_envs: int, mode
     # Both keep going after an unseeded reset too.
     assert same(env.reset(), clone.reset())
     assert same(run_vector(env, acts[:20]), run_vector(clone, acts[:20]))
+    # The copy's draws are its own: stepping it first through autoresets leaves the original's
+    # generators as they were, so the original then steps the same.
+    fresh = loads(dumps(env))
+    first = run_vector(fresh, acts)
+    assert same(first, run_vector(env, acts))
 
 
 @pytest.mark.parametrize("pickler", sorted(PICKLERS))
