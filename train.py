@@ -24,6 +24,7 @@ import dataclasses
 import inspect
 import itertools
 import json
+import math
 import os
 import pickle
 import platform
@@ -368,20 +369,45 @@ def _make_control_callback(stop: StopFlag, run_dir: Path, on_checkpoint: Callabl
 
 
 def _make_eval_callback(eval_env: Any, log_dir: Path, eval_freq_calls: int, episodes: int,
-                        seed: int) -> Any:
+                        seed: int, on_eval: Callable[[float, float], None] | None = None) -> Any:
     from stable_baselines3.common.callbacks import EvalCallback
 
     class SeededEvalCallback(EvalCallback):
-        """EvalCallback on the same episodes every time (the eval env is reseeded before each)."""
+        """EvalCallback on the same episodes every time (the eval env is reseeded before each);
+        after each evaluation, ``on_eval(success_rate, mean_reward)`` (success rate NaN when the
+        env reports no ``is_success``)."""
 
         def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if evaluating:
                 self.eval_env.seed(seed)
-            return super()._on_step()
+            go_on = super()._on_step()
+            if evaluating and on_eval is not None:
+                buf = self._is_success_buffer
+                on_eval(float(np.mean(buf)) if buf else math.nan, float(self.last_mean_reward))
+            return go_on
 
     return SeededEvalCallback(eval_env, n_eval_episodes=episodes, eval_freq=eval_freq_calls,
                               log_path=str(log_dir), best_model_save_path=None,
                               deterministic=True, verbose=1)
+
+
+#: The periodic evaluations' best model (by success rate, then mean reward) in a run folder, with
+#: its VecNormalize statistics (the name SB3Controller.load looks for beside it) and a record.
+BEST_MODEL_ZIP = "best_model.zip"
+BEST_MODEL_VECNORM = "best_model.vecnormalize.pkl"
+BEST_MODEL_JSON = "best_model.json"
+
+
+def read_best(run_dir: Path) -> dict[str, Any] | None:
+    """The record of the run's best model (steps, wall time, success rate, mean reward), or None."""
+    path = Path(run_dir) / BEST_MODEL_JSON
+    if not path.is_file():
+        return None
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError) as err:
+        raise TrainError(f"{path} is corrupt: {err!r}") from None
 
 
 # ----- the run -----------------------------------------------------------------------------------
@@ -585,6 +611,27 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
         print(f"training {algo.value} on {args.env}: {run_dir} "
               f"(steps {model.num_timesteps} -> {total}, {n_envs} envs)", flush=True)
 
+    # The best model of the periodic evaluations, by success rate (the task's own criterion: the
+    # classifier's verdict on a regime task), then mean reward; kept with its VecNormalize
+    # statistics, so that a policy found on the way is not lost to later drift.
+    best_json = run_dir / BEST_MODEL_JSON
+    best: dict[str, Any] = read_best(run_dir) or {}
+
+    def on_eval(success_rate: float, mean_reward: float) -> None:
+        key = (-math.inf if math.isnan(success_rate) else success_rate, mean_reward)
+        if best and key <= (-math.inf if best["success_rate"] is None else best["success_rate"],
+                            best["mean_reward"]):
+            return
+        atomic_write(run_dir / BEST_MODEL_ZIP, model.save)
+        if vecnorm is not None:
+            atomic_write(run_dir / BEST_MODEL_VECNORM, lambda f: pickle.dump(vecnorm, f))
+        best.clear()
+        best.update(num_timesteps=int(model.num_timesteps), wall_time_s=wall(),
+                    success_rate=None if math.isnan(success_rate) else success_rate,
+                    mean_reward=mean_reward, model=BEST_MODEL_ZIP,
+                    vecnormalize=BEST_MODEL_VECNORM if vecnorm is not None else None)
+        atomic_write_json(best_json, best)
+
     control = _make_control_callback(stop, run_dir, checkpoint, args.checkpoint_freq, started)
     callbacks = [control]
     eval_env: Any = None
@@ -597,7 +644,7 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
                                        if k in ("norm_obs", "clip_obs", "epsilon")})
         callbacks.append(_make_eval_callback(
             eval_env, run_dir / "evaluations" / session, max(args.eval_freq // n_envs, 1),
-            args.eval_episodes, args.seed + 1_000_000))
+            args.eval_episodes, args.seed + 1_000_000, on_eval))
 
     remaining = total - int(model.num_timesteps)
     with stop.installed():
@@ -641,6 +688,10 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
                 ctrls[spec] = make_controller(spec, args.env, args.seed, env_kwargs)
         ctrls[f"{algo.value} (this run)"] = common.SB3Controller(
             model, vecnorm, algo.value, torch_threads=max(1, args.threads))
+        if best and best["num_timesteps"] != int(model.num_timesteps):
+            best_ctrl = common.SB3Controller.load(algo.value, run_dir / BEST_MODEL_ZIP)
+            best_ctrl.torch_threads = max(1, args.threads)
+            ctrls[f"{algo.value} (best, {best['num_timesteps']} steps)"] = best_ctrl
         ev = evaluate_controllers(ctrls, args.env, args.final_eval_episodes, args.seed,
                                   env_kwargs)
         ev.write(run_dir)

@@ -2,6 +2,9 @@
 
     python -m agents.publish runs/FallingTorus-v0__ppo__0__20250101-120000
 
+With ``--best``, the run's best periodic-evaluation model (``best_model.zip``, kept by train.py by
+success rate) is published instead of the final one.
+
 The model goes to ``agents/pretrained/{algo}-{env}.zip`` (and its VecNormalize statistics to
 ``{algo}-{env}.vecnormalize.pkl``), is evaluated on held-out seeded episodes (default 200 from seed
 10000: training resets start at seeds 0..n_envs-1), and its manifest entry holds the env id,
@@ -32,7 +35,9 @@ EVAL_SEED = README_SEED
 
 
 def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
-            dest: Path = PRETRAINED_DIR) -> dict[str, Any]:
+            dest: Path = PRETRAINED_DIR, best: bool = False) -> dict[str, Any]:
+    """Publish the run's final model, or with ``best`` the best model of its periodic evaluations
+    (``best_model.zip``, by success rate; see train.py), with its VecNormalize statistics."""
     d = Path(run_dir)
     args = read_json(d / "args.json", "run arguments")
     status = read_json(d / "status.json", "run status")
@@ -40,12 +45,26 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         raise ValueError(f"{d} is not a finished run (status {status.get('state')!r})")
     algo, env_id = args["args"]["algo"], args["args"]["env"]
     name = f"{algo}-{env_id}"
+    model_file, vn_file = d / "model.zip", d / VECNORMALIZE_FILE
+    steps, wall = int(status["num_timesteps"]), float(status["wall_time_s"])
+    selected = None
+    if best:
+        rec = read_json(d / "best_model.json", "best-model record")
+        model_file = d / rec["model"]
+        vn_file = d / rec["vecnormalize"] if rec.get("vecnormalize") else d / "-"
+        if not model_file.is_file():
+            raise ValueError(f"{d} has no best model ({model_file} is missing)")
+        steps, wall = int(rec["num_timesteps"]), float(rec["wall_time_s"])
+        selected = {"by": "periodic evaluation success rate, then mean reward",
+                    "eval_success_rate": rec["success_rate"], "eval_mean_reward": rec["mean_reward"],
+                    "run_total_steps": int(status["num_timesteps"]),
+                    "run_wall_time_s": round(float(status["wall_time_s"]), 1)}
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(d / "model.zip", dest / f"{name}.zip")
+    shutil.copyfile(model_file, dest / f"{name}.zip")
     vn = None
-    if (d / VECNORMALIZE_FILE).is_file():
+    if vn_file.is_file():
         vn = f"{name}.vecnormalize.pkl"
-        shutil.copyfile(d / VECNORMALIZE_FILE, dest / vn)
+        shutil.copyfile(vn_file, dest / vn)
     ctrl = SB3Controller.load(algo, dest / f"{name}.zip")
     ev = evaluate_controllers({name: ctrl}, env_id, episodes, seed,
                               args["resolved"].get("env_kwargs") or {})
@@ -53,8 +72,8 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
     entry = {
         "name": name, "env_id": env_id, "task": task_of(env_id), "algo": algo,
         "model": f"{name}.zip", "vecnormalize": vn,
-        "training_steps": int(status["num_timesteps"]),
-        "wall_time_s": round(float(status["wall_time_s"]), 1),
+        "training_steps": steps,
+        "wall_time_s": round(wall, 1),
         "seed": args["args"]["seed"], "n_envs": args["resolved"]["n_envs"],
         "hyperparams": args["hyperparams"], "env_kwargs": args["resolved"].get("env_kwargs"),
         "versions": args.get("versions"), "run": d.name,
@@ -62,6 +81,8 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         "eval": {k: (None if isinstance(v, float) and math.isnan(v) else v)
                  for k, v in s.items() if k not in ("controller", "task")},
     }
+    if selected is not None:  # the best periodic evaluation's model, not the last one
+        entry["selected"] = selected
     if args["args"].get("init_from"):  # started from another policy (train.py --init-from)
         entry["init_from"] = args["args"]["init_from"]
     manifest_path = dest / "manifest.json"
@@ -80,10 +101,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("run_dir", nargs="+", help="finished run folders")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--best", action="store_true",
+                   help="publish the run's best periodic-evaluation model (best_model.zip, by "
+                        "success rate) instead of its final model")
     a = p.parse_args(argv)
     try:
         for d in a.run_dir:
-            e = publish(d, a.episodes, a.seed)
+            e = publish(d, a.episodes, a.seed, best=a.best)
             ev = e["eval"]
             lo, hi = ev["success_ci95"]
             print(f"{e['name']}: {e['training_steps']} steps, {e['wall_time_s']} s; success "

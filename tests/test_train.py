@@ -220,3 +220,33 @@ def test_init_from_starts_from_the_given_policy(tmp_path: Path) -> None:
         "model.zip")
     with pytest.raises(train.TrainError, match="init-from"):
         _run(tmp_path, "ppo", "bad", "--no-tensorboard", "--init-from", str(tmp_path / "none.zip"))
+
+
+def test_best_model_is_kept_by_success_rate_with_its_statistics(tmp_path: Path) -> None:
+    """With periodic evaluations, the run folder keeps the model of the best one (success rate,
+    then mean reward) and the VecNormalize statistics of that moment; agents.publish --best
+    publishes it, recording the selection."""
+    from agents import publish
+
+    r = _run(tmp_path, "ppo", "run", "--no-tensorboard", "--eval-freq", "64", "--eval-episodes", "2")
+    d = r.run_dir
+    best = train.read_best(d)
+    assert best is not None
+    assert (d / best["model"]).is_file() and (d / best["vecnormalize"]).is_file()
+    import numpy as np
+
+    ev = np.load(next((d / "evaluations").glob("*/evaluations.npz")))
+    keys = [(float(s.mean()), float(m.mean()))
+            for s, m in zip(ev["successes"], ev["results"], strict=True)]
+    k = max(range(len(keys)), key=lambda j: (keys[j], -j))  # the first of the best
+    assert best["num_timesteps"] == int(ev["timesteps"][k])
+    assert (best["success_rate"], best["mean_reward"]) == pytest.approx(keys[k])
+    m = common.Algo("ppo").sb3_class().load(d / best["model"], device="cpu")
+    assert m.num_timesteps == best["num_timesteps"]
+    ctrl = common.SB3Controller.load("ppo", d / best["model"])
+    assert ctrl.obs_normalizer is not None
+    entry = publish.publish(d, episodes=2, seed=0, dest=tmp_path / "pub", best=True)
+    assert entry["training_steps"] == best["num_timesteps"]
+    assert entry["selected"]["eval_success_rate"] == best["success_rate"]
+    assert entry["selected"]["run_total_steps"] == r.num_timesteps
+    assert "init_from" not in entry
