@@ -47,7 +47,11 @@ W_TURN = 5  # accumulated turning of the horizontal velocity, rad
 W_TURN_EMA = 6  # chaotic: length of the lateral swing since the last reversal, m
 W_AXIS = 7  # running principal direction of the lateral velocity (2)
 W_VMEAN = 9  # running mean of the world horizontal velocity over MEAN_S (2), m/s
-N_WORK = 11
+W_SPEC = 11  # chaotic: windowed spectrum of the lateral fluctuation, N_SPEC bins (re, im each)
+N_SPEC = 24
+SPEC_WINDOW_S = 10.0  # chaotic: the spectrum's exponential window, s
+SPEC_LINES = 4  # chaotic: strongest bins (with their neighbours) not paid as broadband
+N_WORK = W_SPEC + 2 * N_SPEC
 
 # ----- diagnostics per step (float64) ------------------------------------------------------------
 D_TILT = 0  # rad
@@ -224,6 +228,8 @@ def reset_row(b: NDArray[np.float64], i: int, cfg: NDArray[np.float64], rng: NDA
     work[i, W_AXIS + 1] = 0.0
     work[i, W_VMEAN] = vx
     work[i, W_VMEAN + 1] = vy
+    for k in range(2 * N_SPEC):
+        work[i, W_SPEC + k] = 0.0
     b[i, K.B_T] = 0.0
     b[i, K.B_STATUS] = K.FLYING
     for j in range(3):
@@ -361,45 +367,48 @@ def _regime_reward(task: int, vx: float, vy: float, cfg: NDArray[np.float64],
         across = (-fx * ey + fy * ex) / vref
         drift = math.sqrt(mx * mx + my * my) / vref
         return wl * (min(abs(along), 1.0) - min(abs(across), 1.0) - 0.5 * min(drift, 1.0))
-    # CHAOTIC: irregular reversals of sizeable sideways swings. A reversal is the fluctuation
-    # pointing more than 90 degrees away from its direction at the previous reversal. Each one pays
-    # max(0, |T - T_prev| - 2 dt) / (T + T_prev), T and T_prev the last two intervals between
-    # reversals less two control steps of sampling jitter, times min(1, (s / 25 mm)^2), s the
-    # integral of |fluctuation| since the previous reversal (the length of the swing; 25 mm is half
-    # the default torus's diameter). A periodic swing, planar or circular, reverses at equal
-    # intervals and earns about nothing, however large; small swings, noise included, earn
-    # little. Earlier versions were gamed by PPO: paying the size of the fluctuation (slow loops
-    # earned more than chaos), irregular reversals of any size (1.5 Hz jitter of 0.05 D), and
-    # counting reversals only above a speed threshold (0.65 Hz circles hovering at the threshold,
-    # whose skipped reversals looked irregular). Whether the path is aperiodic is the classifier's
-    # call, paid as the regime bonus at the end. The slots of the other tasks are reused: W_AXIS =
-    # direction of the fluctuation at the last reversal (rad), W_AXIS + 1 = time since it (s),
-    # W_TURN = the interval before it (s), 0 until a direction is set and -1 until a first interval
-    # is complete, W_TURN_EMA = the swing length s since the last reversal (m).
-    fn = math.sqrt(fx * fx + fy * fy)
-    work[i, W_AXIS + 1] += dt
-    work[i, W_TURN_EMA] += fn * dt
-    if fn <= 0.0:
-        return 0.0
-    if work[i, W_TURN] == 0.0:
-        work[i, W_AXIS] = math.atan2(fy, fx)
-        work[i, W_AXIS + 1] = 0.0
-        work[i, W_TURN] = -1.0
-        work[i, W_TURN_EMA] = 0.0
-        return 0.0
-    if fx * math.cos(work[i, W_AXIS]) + fy * math.sin(work[i, W_AXIS]) >= 0.0:
-        return 0.0
-    interval = work[i, W_AXIS + 1]
-    previous = work[i, W_TURN]
-    swing = work[i, W_TURN_EMA] / 0.025
-    work[i, W_AXIS] = math.atan2(fy, fx)
-    work[i, W_AXIS + 1] = 0.0
-    work[i, W_TURN] = interval
-    work[i, W_TURN_EMA] = 0.0
-    if previous <= 0.0:
-        return 0.0
-    irregular = max(0.0, abs(interval - previous) - 2.0 * dt) / (interval + previous)
-    return wl * irregular * min(1.0, swing * swing) / dt
+    # CHAOTIC: broadband lateral motion, the classifier's spectral criterion made dense. The
+    # fluctuation u = fx + i fy feeds N_SPEC exponentially windowed (SPEC_WINDOW_S) Fourier bins
+    # at +-0.1 ... +-1.2 Hz (0.1 Hz apart, about the window's resolution), P_k = |z_k|^2. The
+    # reward is the power outside the 4 strongest bins and their same-sign neighbours, over
+    # max(total, (0.2 v_scale)^2): a periodic or two-frequency path (planar or circular, a helix
+    # with uneven turning) puts its power in a few bins and earns about nothing however large, a
+    # small one earns little, and a chaotic one keeps a share of its power spread over many bins.
+    # The bins are read back from the work array rather than copied (no allocation per step).
+    lam = math.exp(-dt / SPEC_WINDOW_S)
+    tot = 0.0
+    for k in range(N_SPEC):
+        f = (0.1 + 0.1 * (k // 2)) * (1.0 if k % 2 == 0 else -1.0)
+        c = math.cos(2.0 * math.pi * f * dt)
+        sn = math.sin(2.0 * math.pi * f * dt)
+        zr = work[i, W_SPEC + 2 * k]
+        zi = work[i, W_SPEC + 2 * k + 1]
+        nr = lam * (c * zr - sn * zi) + (1.0 - lam) * fx
+        ni = lam * (sn * zr + c * zi) + (1.0 - lam) * fy
+        work[i, W_SPEC + 2 * k] = nr
+        work[i, W_SPEC + 2 * k + 1] = ni
+        tot += nr * nr + ni * ni
+    removed = 0.0
+    taken = 0  # bit k: bin k already counted among the lines
+    for _ in range(SPEC_LINES):
+        best = -1
+        pbest = -1.0
+        for k in range(N_SPEC):
+            if (taken >> k) & 1 == 0:
+                pk = work[i, W_SPEC + 2 * k] ** 2 + work[i, W_SPEC + 2 * k + 1] ** 2
+                if pk > pbest:
+                    pbest = pk
+                    best = k
+        if best < 0:
+            break
+        for d in (-2, 0, 2):  # the neighbours at the same sign of frequency
+            kk = best + d
+            if 0 <= kk < N_SPEC and (taken >> kk) & 1 == 0:
+                removed += work[i, W_SPEC + 2 * kk] ** 2 + work[i, W_SPEC + 2 * kk + 1] ** 2
+                taken |= 1 << kk
+    resid = max(0.0, tot - removed)
+    p0 = (0.2 * vref) ** 2
+    return wl * resid / max(tot, p0)
 
 
 @_jit

@@ -25,27 +25,26 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   rewarded |v_along| did not ensure: PPO learned to glide instead of zigzag. With the axis averaged
   over 2.5 s, it turned with an elliptic swing and paid it as planar: PPO learned ellipses that the
   classifier called undetermined.
-- CHAOTIC: irregular reversals of sizeable swings of f (same 4 s mean). A reversal is f pointing
-  more than 90 degrees away from its direction at the previous reversal; each pays
-  w_lateral * max(0, |T - T'| - 2 dt) / (T + T') * min(1, (s / 25 mm)^2), with T, T' the last two
-  intervals between reversals (less two control steps of sampling jitter) and s the length of the
-  swing, the integral of |f| since the previous reversal (25 mm is half the default diameter). A
-  periodic swing, planar or circular, reverses at equal intervals and earns about nothing; small
-  swings, noise included, earn little. Earlier versions were gamed by PPO: paying the size of f
-  with no persistent turning (slow loops earned more than the Lorenz-driven inducer), irregular
-  reversals of any size (1.5 Hz jitter of 0.05 D), and reversals counted only above a speed
-  threshold (small circles hovering at the threshold). This one is gamed too: loops with a varying
-  turning rate (quasi-periodic, classified helical) have uneven reversal intervals and earned PPO
-  more than the Lorenz-driven inducer. An interval statistic cannot certify chaos; that is the
-  classifier's bonus. The published chaotic PPO policy therefore does not come from this reward
-  alone: it is fine-tuned with it (1M steps) from a policy that already made chaotic paths
-  (``train.py --init-from``, see docs/baselines.md). The fine-tuning keeps the chaos (100 % on the
-  held-out episodes for seeds 0 and 1) while its dense return falls, and continued to 3M steps it
-  drifts back to helical loops (42.5 % chaotic), so this term pulls away from chaos; the
-  terminal bonus, discounted by 0.995^1200 ~ 0.003 from the start of an episode, is weak too.
-- ``regime`` at the end of the episode: +regime_bonus (10) when the classifier's verdict on the path,
-  after the 5 s release transient (``info["regime"]``), is the task's regime. This is the objective;
-  the dense terms only point toward it.
+- CHAOTIC: broadband lateral motion, the classifier's spectral criterion made dense. The
+  fluctuation f (same 4 s mean), as the complex signal f_x + i f_y, feeds 24 exponentially
+  windowed (10 s) Fourier bins at +-0.1, +-0.2, ..., +-1.2 Hz, P_k = |z_k|^2; the term is
+  w_lateral * (sum P_k - the 4 largest P_k and their same-sign neighbours) / max(sum P_k,
+  (0.05 m/s)^2). A periodic or two-frequency path, planar or circular, puts its power in a few
+  bins and earns about nothing however large (< 0.05 per second: the window's leakage); a small
+  swing earns little; a Lorenz-driven one spreads its power and earns 5-10 times more
+  (tests/envs/test_chaotic_reward.py). It replaces a series of interval statistics that PPO gamed:
+  paying the size of f (slow loops), irregular reversals of any size (1.5 Hz jitter), reversals
+  above a speed threshold (circles at the threshold), and irregular reversal intervals of sizeable
+  swings (loops with a varying turning rate, quasi-periodic, classified helical; best 14.5 %
+  chaotic from scratch). The chaotic task's regime bonus is 50, not 10: with the 10 s window the
+  dense term alone does not certify chaos either (PPO's late policies earn more of it than the
+  inducer while classified helical or undetermined), so the classifier's verdict has to dominate
+  the return. Even so PPO does not keep a chaotic policy: it finds one and loses it within
+  ~0.1-0.9M steps, so the published policy is the best periodic evaluation of its run
+  (``train.py`` keeps it, ``agents.publish --best``; docs/baselines.md, "Chaotic").
+- ``regime`` at the end of the episode: +regime_bonus (10; 50 for CHAOTIC) when the classifier's
+  verdict on the path, after the 5 s release transient (``info["regime"]``), is the task's regime.
+  This is the objective; the dense terms only point toward it.
 """
 
 from __future__ import annotations
@@ -70,7 +69,8 @@ class RewardWeights:
     def for_task(cls, task: Task) -> RewardWeights:
         if task is Task.LAND_FLAT:
             return cls()
-        return cls(tilt=1.0, rate=0.0, effort=0.05, landing_bonus=0.0, lateral=1.0, regime_bonus=10.0)
+        bonus = 50.0 if task is Task.CHAOTIC else 10.0
+        return cls(tilt=1.0, rate=0.0, effort=0.05, landing_bonus=0.0, lateral=1.0, regime_bonus=bonus)
 
     def regime_reward(self, task: Task, regime: str) -> float:
         """The end-of-episode ``regime`` term: regime_bonus when the classifier's verdict on the

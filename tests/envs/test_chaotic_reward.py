@@ -1,0 +1,103 @@
+"""The chaotic task's dense term (kkgym.envs.core._regime_reward, CHAOTIC branch) on prescribed
+horizontal-velocity signals: periodic and two-frequency paths, planar or circular, earn about
+nothing however large; a Lorenz-driven (broadband) one earns clearly more; small motion earns
+little. The same term inside the env: reset clears its spectrum."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from kkgym.envs import core as C
+
+DT = 0.05  # the default control step
+A = 0.05  # m/s, a sizeable lateral velocity (0.2 v_scale)
+Signal = Callable[[float], tuple[float, float]]
+
+
+def _dense(sig: Signal, duration: float = 60.0, skip: float = 10.0) -> float:
+    """Mean per-second dense term over [skip, duration] s for the horizontal velocity sig(t)."""
+    cfg = np.zeros((1, C.N_CFG))
+    cfg[0, C.C_V_SCALE] = 0.25
+    cfg[0, C.C_DT] = DT
+    cfg[0, C.C_W_LATERAL] = 1.0
+    work = np.zeros((1, C.N_WORK))
+    vx, vy = sig(0.0)
+    work[0, C.W_VMEAN], work[0, C.W_VMEAN + 1] = vx, vy
+    out = []
+    for k in range(1, int(duration / DT)):
+        vx, vy = sig(k * DT)
+        out.append(C._regime_reward(C.TASK_CHAOTIC, vx, vy, cfg, work, 0))
+        work[0, C.W_UH], work[0, C.W_UH + 1] = vx, vy
+    return float(np.mean(out[int(skip / DT):]))
+
+
+def _lorenz(n: int, time_scale: float = 1.5) -> np.ndarray:
+    """x, y of the Lorenz system (10, 28, 8/3) on the attractor, one row per control step of
+    time_scale x DT Lorenz time (Euler substeps of 1/10 of it)."""
+    s = np.array([1.0, 1.0, 20.0])
+    rows = []
+    for k in range(2000 + 10 * n):
+        h = 0.01 if k < 2000 else time_scale * DT / 10
+        x, y, z = s
+        s = s + h * np.array([10 * (y - x), x * (28 - z) - y, x * y - 8 / 3 * z])
+        if k >= 2000 and (k - 2000) % 10 == 9:
+            rows.append(s[:2].copy())
+    return np.array(rows) / 15.0  # |x|, |y| up to ~1
+
+
+_TWO_PI = 2.0 * math.pi
+PERIODIC: dict[str, Signal] = {
+    "planar 0.3 Hz": lambda t: (A * math.sin(_TWO_PI * 0.3 * t), 0.0),
+    "planar 0.25 Hz (between bins)": lambda t: (A * math.sin(_TWO_PI * 0.25 * t), 0.0),
+    "planar 0.5 Hz with drift": lambda t: (0.03 + A * math.sin(_TWO_PI * 0.5 * t), 0.01),
+    "circle 0.2 Hz": lambda t: (A * math.cos(_TWO_PI * 0.2 * t), A * math.sin(_TWO_PI * 0.2 * t)),
+    "circle 0.37 Hz": lambda t: (A * math.cos(_TWO_PI * 0.37 * t), A * math.sin(_TWO_PI * 0.37 * t)),
+    "two frequencies (quasi-periodic loops)": lambda t: (
+        A * math.cos(_TWO_PI * 0.2 * t) + 0.5 * A * math.cos(_TWO_PI * 0.55 * t),
+        A * math.sin(_TWO_PI * 0.2 * t) + 0.5 * A * math.sin(_TWO_PI * 0.55 * t)),
+}
+
+
+def _lorenz_signal(scale: float) -> Signal:
+    xy = _lorenz(int(60.0 / DT) + 2)
+    return lambda t: (scale * xy[round(t / DT), 0], scale * xy[round(t / DT), 1])
+
+
+def _scaled(sig: Signal, g: float) -> Signal:
+    return lambda t: (g * sig(t)[0], g * sig(t)[1])
+
+
+@pytest.mark.parametrize("gain", [1.0, 4.0])
+@pytest.mark.parametrize("name", list(PERIODIC))
+def test_periodic_paths_earn_about_nothing(name: str, gain: float) -> None:
+    # At most 0.05 per second (the window's leakage), i.e. < 3 over a whole 60 s episode.
+    assert _dense(_scaled(PERIODIC[name], gain)) < 0.05
+
+
+@pytest.mark.parametrize("gain", [1.0, 4.0])
+def test_broadband_path_earns_clearly_more_than_periodic_ones_and_rest(gain: float) -> None:
+    chaotic = _dense(_lorenz_signal(gain * A))
+    periodic = max(_dense(_scaled(s, gain)) for s in PERIODIC.values())
+    assert _dense(lambda t: (0.0, 0.0)) == 0.0
+    assert chaotic > 5.0 * periodic, (chaotic, periodic)
+
+
+def test_small_motion_earns_little() -> None:
+    # The same Lorenz path at 1/25 of the size: below the (0.2 v_scale)^2 power floor.
+    assert _dense(_lorenz_signal(A / 25.0)) < 0.1 * _dense(_lorenz_signal(A))
+
+
+def test_reset_clears_the_spectrum() -> None:
+    env = gym.make("FallingTorusChaotic-v0")
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step(np.array([1.0, -1.0, 0.5], dtype=np.float32))
+    work = env.unwrapped._engine.work
+    assert np.any(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC] != 0.0)
+    env.reset(seed=1)
+    np.testing.assert_array_equal(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC], 0.0)
