@@ -41,9 +41,25 @@ FallingTorusZigzag-v0:
   <<: *regime
   n_timesteps: !!float 4e6
 
-# Chaotic: the same 1M steps, but the published policy does not start from scratch: from scratch
-# PPO games the dense term (helical loops, <= 14.5 % chaotic). It is trained with
-#   train.py --env FallingTorusChaotic-v0 --init-from agents/pretrained/init/ppo-zigzag-variant.zip
-# a policy that already makes chaotic paths (see docs/baselines.md, "Chaotic: fine-tuned"). Keep
-# the 1M: fine-tuned to 3M steps it drifts back to helical loops (42.5 % chaotic).
-FallingTorusChaotic-v0: *regime
+# Chaotic: from scratch, on the spectral dense term (kkgym/envs/rewards.py) and a regime bonus of
+# 50, and the published policy is the run's best periodic evaluation (train.py keeps it as
+# best_model.zip, by the classifier's success rate; agents.publish --best), not its last model:
+# PPO finds deterministic chaotic policies on the way and loses them again within ~0.1-0.5M
+# steps, whatever the settings tried (docs/baselines.md, "Chaotic"). Why these:
+# - gamma 0.999, gae_lambda 0.98: the dense term reacts to a 10 s spectral window, and the bonus
+#   comes at the end of a 1200-step episode.
+# - use_sde (noise fixed per 128-step rollout, a function of the state): with plain Gaussian
+#   action noise PPO learned to be chaotic *through its own noise* (training episodes 66 %
+#   chaotic, the deterministic policy 0 %); gSDE's noise is a deterministic perturbation of the
+#   feedback law within a rollout, so the chaos it is paid for is that of a deterministic law.
+#   log_std_init -2.5: exp(-2.5) times the latent features' norm, an action noise of ~0.3.
+# - learning_rate lin_5e-4: steps shrink as training goes on (the zoo's linear schedule).
+FallingTorusChaotic-v0:
+  <<: *regime
+  n_timesteps: !!float 4e6
+  gamma: 0.999
+  gae_lambda: 0.98
+  learning_rate: lin_5e-4
+  use_sde: True
+  sde_sample_freq: -1
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.5)"
