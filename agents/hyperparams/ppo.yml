@@ -44,8 +44,9 @@ FallingTorusZigzag-v0:
 # Chaotic: from scratch, on the spectral dense term (kkgym/envs/rewards.py) and a regime bonus of
 # 50, and the published policy is the run's best periodic evaluation (train.py keeps it as
 # best_model.zip, by the classifier's success rate; agents.publish --best), not its last model:
-# PPO finds deterministic chaotic policies on the way and loses them again within ~0.1-0.5M
-# steps, whatever the settings tried (docs/baselines.md, "Chaotic"). Why these:
+# PPO finds deterministic chaotic policies on the way and loses them again (after 0.05-0.9M
+# steps), whatever the settings tried (docs/baselines.md, "Chaotic"). Published: seed 1 (100 %
+# of 200 held-out episodes); seed 0 gives 94 %, seed 2 83 %: not robust across seeds. Why these:
 # - gamma 0.999, gae_lambda 0.98: the dense term reacts to a 10 s spectral window, and the bonus
 #   comes at the end of a 1200-step episode.
 # - use_sde (noise fixed per 128-step rollout, a function of the state): with plain Gaussian
