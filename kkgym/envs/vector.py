@@ -27,8 +27,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     passed by ``gym.make_vec`` from the registration), ``autoreset_mode`` (NEXT_STEP, the
     Gymnasium default, or SAME_STEP; declared in ``metadata["autoreset_mode"]``) and ``parallel``
     (share the rows among numba's threads: True, False, or None, the default: from 64 envs on, time
-    both the serial and the threaded step and use the faster, re-checking every 2000 steps, since
-    threads pay only on idle cores; both give the same numbers).
+    both the serial and the threaded step and use the faster, re-checking after 64, 256 and 1024
+    steps and then every 2000, since threads pay only on idle cores; both give the same numbers).
 
     Row i seeded with ``seed + i`` produces exactly the numbers of a single env reset with
     ``seed + i`` and given the same actions (the step is one compiled function over rows; a single env
@@ -36,6 +36,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
     boolean ``_key`` mask; the end-of-episode keys (``success``, ``tilt_at_landing_deg``,
     ``landing_speed``, ``fall_time``, ``numerical_error``, ``regime``) are set only where an episode
     ended. With SAME_STEP, the last observation of an ended episode is in ``infos["final_obs"]``.
+    The masks of the per-step keys (all True) and the land-flat task's zero ``reward_regime`` are
+    read-only arrays shared from step to step; everything else is the step's own.
     """
 
     # Gymnasium declares metadata as a plain class dict; instances copy it before changing it.
