@@ -312,13 +312,22 @@ def _parse_value(text: str) -> Any:
 
 
 def controller_label(spec: str) -> str:
-    """A short name for a controller spec (``ppo:runs/x/model.zip`` -> ``ppo:x``)."""
+    """A short name for a controller spec (``ppo:runs/x/model.zip`` -> ``ppo:x``,
+    ``ppo:runs/x/best_model.zip`` -> ``ppo:x/best``)."""
     name, _, arg = spec.partition(":")
     if name.lower() in {a.value for a in Algo} and arg:
         p = Path(arg)
         stem = p.name[:-4] if p.name.endswith(".zip") else p.name
-        return f"{name.lower()}:{p.parent.name if stem in ('model', 'best_model') else stem}"
+        short = {"model": p.parent.name, "best_model": f"{p.parent.name}/best"}.get(stem, stem)
+        return f"{name.lower()}:{short}"
     return spec
+
+
+def controller_labels(specs: Sequence[str]) -> list[str]:
+    """:func:`controller_label` of each spec, or the spec itself where two short names collide
+    (two runs' ``model.zip`` in folders of the same name), so that no row replaces another."""
+    short = [controller_label(s) for s in specs]
+    return [s if short.count(x) > 1 else x for s, x in zip(specs, short, strict=True)]
 
 
 def make_controller(spec: str, env_id: str, seed: int = 0,
@@ -432,8 +441,9 @@ def evaluate_controllers(
     :func:`make_controller`) on the same seeded episodes of ``env_id``."""
     check_env_id(env_id)
     if not isinstance(controllers, Mapping):
-        controllers = {controller_label(s): make_controller(s, env_id, seed, env_kwargs)
-                       for s in controllers}
+        specs = list(controllers)
+        controllers = {label: make_controller(s, env_id, seed, env_kwargs)
+                       for label, s in zip(controller_labels(specs), specs, strict=True)}
     summaries, records = [], {}
     for name, ctrl in controllers.items():
         eps = run_episodes(ctrl, env_id, episodes, seed, env_kwargs)

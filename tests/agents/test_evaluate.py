@@ -82,6 +82,10 @@ def test_controller_specs() -> None:
     with pytest.raises(ValueError, match="not registered"):
         E.evaluate_controllers(["zero"], "NoSuchTask-v0", episodes=1)
     assert E.controller_label("ppo:runs/abc/model.zip") == "ppo:abc"
+    assert E.controller_label("ppo:runs/abc/best_model.zip") == "ppo:abc/best"
+    # Short names that would collide fall back to the specs, so no row replaces another.
+    specs = ["ppo:a/run/model.zip", "ppo:b/run/model.zip", "ppo:a/run/best_model.zip", "pd"]
+    assert E.controller_labels(specs) == specs[:2] + ["ppo:run/best", "pd"]
 
 
 def test_readme_markers(tmp_path: Path) -> None:
