@@ -85,7 +85,7 @@ def test_controller_specs() -> None:
     assert E.controller_label("ppo:runs/abc/best_model.zip") == "ppo:abc/best"
     # Short names that would collide fall back to the specs, so no row replaces another.
     specs = ["ppo:a/run/model.zip", "ppo:b/run/model.zip", "ppo:a/run/best_model.zip", "pd"]
-    assert E.controller_labels(specs) == specs[:2] + ["ppo:run/best", "pd"]
+    assert E.controller_labels(specs) == [*specs[:2], "ppo:run/best", "pd"]
 
 
 def test_readme_markers(tmp_path: Path) -> None:

@@ -393,9 +393,9 @@ def test_regime_reward_ranks_the_inducer_first(env_id: str, own: str) -> None:
     """The return, bonus included, ranks the task's inducer above zero torque, a steady glide, the
     other regimes' inducers and the open-loop body-frame sinusoid; so does the task's dense term
     alone, by a margin of 2 over zero torque and the glide. On zigzag the whole dense part (task
-    term, effort and tilt penalties) ranks it first too, by the same margin; on chaotic it does not: the Lorenz-driven
-    inducer's effort (|a|^2 ~1.2) costs more than its spectral term earns, so its dense part is
-    about -0.5, below zero torque's 0."""
+    term, effort and tilt penalties) ranks it first too, by the same margin; on chaotic it does
+    not: the Lorenz-driven inducer's effort (|a|^2 ~1.2) costs more than its spectral term earns,
+    so its dense part is about -0.5, below zero torque's 0."""
     dt = gym.make(env_id).unwrapped.config.control_dt
     res = {name: _returns(c, env_id) for name, c in _others(dt).items()}
     summary = {k: tuple(round(x, 2) for x in v) for k, v in res.items()}
