@@ -536,23 +536,6 @@ def _step_flying(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDAr
         _step_chunk(rows, c, min(K.LANES, m - c), b, actions, cfg, rng, work, obs, terms, diag, ws)
 
 
-@_jit_parallel
-def _step_flying_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
-                          cfg: NDArray[np.float64], rng: NDArray[np.uint64],
-                          work: NDArray[np.float64], obs: NDArray[np.float32],
-                          terms: NDArray[np.float64], diag: NDArray[np.float64]) -> None:
-    """:func:`_step_flying` with the kernel's blocks of rows shared among threads: the same per-row
-    code and numbers."""
-    rows = K.flying_rows(b)
-    m = rows.shape[0]
-    nblk = (m + K.LANES - 1) // K.LANES
-    wss = np.empty((nblk, K.WORKSPACE))
-    for c in nb.prange(nblk):
-        s = c * K.LANES
-        _step_chunk(rows, s, min(K.LANES, m - s), b, actions, cfg, rng, work, obs, terms, diag,
-                    wss[c])
-
-
 @_jit
 def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArray[np.float64],
                rng: NDArray[np.uint64], work: NDArray[np.float64], obs: NDArray[np.float32],
@@ -565,19 +548,6 @@ def step_batch(b: NDArray[np.float64], actions: NDArray[np.float32], cfg: NDArra
     if not actions_finite(actions):
         return False
     _step_flying(b, actions, cfg, rng, work, obs, terms, diag)
-    return True
-
-
-@_jit
-def step_batch_parallel(b: NDArray[np.float64], actions: NDArray[np.float32],
-                        cfg: NDArray[np.float64], rng: NDArray[np.uint64],
-                        work: NDArray[np.float64], obs: NDArray[np.float32],
-                        terms: NDArray[np.float64], diag: NDArray[np.float64]) -> bool:
-    """:func:`step_batch` with the kernel's blocks of rows shared among threads: the same per-row
-    code and numbers."""
-    if not actions_finite(actions):
-        return False
-    _step_flying_parallel(b, actions, cfg, rng, work, obs, terms, diag)
     return True
 
 

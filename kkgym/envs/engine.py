@@ -198,7 +198,6 @@ class Engine:
         self.parallel: bool | None = None
         self._auto = _AutoParallel(self.n)
         self._step_serial = C.FastCall("step_batch")
-        self._step_parallel = C.FastCall("step_batch_parallel")
         self._start_one = C.FastCall("start_rows")
         self._start_many = C.FastCall("start_rows")
         self._vector_step = C.FastCall("vector_step")
@@ -407,21 +406,15 @@ class Engine:
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: NDArray[np.float32]) -> None:
-        """Advance every FLYING row by one control step with the given (N, 3) float32 actions.
+        """Advance every FLYING row by one control step with the given (N, 3) float32 actions, in
+        one thread: the single env's step (the vector env's is :meth:`step_vector`).
 
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        auto = self._auto
-        par = auto.choose() if self.parallel is None else self.parallel
-        timed = self.parallel is None and auto.probing  # only probe steps are timed
-        t0 = time.perf_counter() if timed else 0.0
-        ok = (self._step_parallel if par else self._step_serial)(
-            self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag)
-        if not ok:
+        if not self._step_serial(
+                self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag):
             raise_nonfinite(actions)
-        if timed:
-            auto.record(par, time.perf_counter() - t0)
         self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read
 
     @property
