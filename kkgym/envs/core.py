@@ -88,23 +88,11 @@ OBS_DIM = 13
 NOISE_CLIP = 4.0
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
-
-
-@intrinsic
-def _call_next_double(typingctx: object, fn: object, state: object) -> object:
-    """next_double(state) of a numpy BitGenerator, given the addresses of its C function and its
-    state (``bit_generator.ctypes``): what Generator.random draws per element."""
-    def codegen(context: object, builder: ir.IRBuilder, sig: object, args: list[ir.Value]) -> ir.Value:
-        i8p = ir.IntType(8).as_pointer()
-        f = builder.inttoptr(args[0], ir.FunctionType(ir.DoubleType(), [i8p]).as_pointer())
-        return builder.call(f, [builder.inttoptr(args[1], i8p)])
-    return nb.types.float64(nb.types.int64, nb.types.int64), codegen
-
 _jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 #: For functions that allocate no array: see kkgym.physics.kernel._jit_rows.
 _jit_rows = K._jit_rows
-# Per-row helpers are inlined by numba: a call passing arrays costs a reference-count update per
-# array (atomic, and contended between threads), ~100 ns a row here.
+# Per-row helpers taking arrays are inlined into their (_jit_rows) callers: inlined there, they
+# add no call and, without NRT, no reference counting.
 _jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -727,6 +715,35 @@ N_DRAWS = 10
 KEY_SCALE = 9007199254740992.0  # 2^53
 
 
+@intrinsic
+def _call_next_double(typingctx: object, fn: object, state: object) -> object:
+    """next_double(state) of a numpy BitGenerator, given the addresses of that C function and of
+    its state (the bitgen_t fields kkgym.envs.engine reads): what Generator.random draws per
+    element."""
+    def codegen(context: object, builder: ir.IRBuilder, sig: object, args: list[ir.Value]) -> ir.Value:
+        i8p = ir.IntType(8).as_pointer()
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.DoubleType(), [i8p]).as_pointer())
+        return builder.call(f, [builder.inttoptr(args[1], i8p)])
+    return nb.types.float64(nb.types.int64, nb.types.int64), codegen
+
+
+@_jit
+def start_from_draws(rows: NDArray[np.int64], draws: NDArray[np.float64],
+                     over: NDArray[np.float64], packed: NDArray[np.float64],
+                     bound: NDArray[np.float64], lim: NDArray[np.float64], b: NDArray[np.float64],
+                     cfg: NDArray[np.float64], rng: NDArray[np.uint64], work: NDArray[np.float64],
+                     obs: NDArray[np.float32], terms: NDArray[np.float64],
+                     diag: NDArray[np.float64], steps: NDArray[np.int64]) -> int:
+    """:func:`start_rows` from each row's N_DRAWS uniforms (the initial-state ones and the key);
+    returns as it does."""
+    m = rows.shape[0]
+    keys = np.empty(m, dtype=np.uint64)
+    for k in range(m):
+        keys[k] = np.uint64(draws[k, U_KEY] * KEY_SCALE)  # truncation, as int() in Python
+    return start_rows(rows, draws[:, U_STATE:U_STATE + 6], keys, over, packed, bound, lim, b, cfg,
+                      rng, work, obs, terms, diag, steps)
+
+
 @_jit_rows
 def _step_chunk_out(rows: NDArray[np.int64], start: int, cnt: int, b: NDArray[np.float64],
                     actions: NDArray[np.float32], cfg: NDArray[np.float64],
@@ -782,16 +799,6 @@ def _step_out_parallel(rows: NDArray[np.int64], b: NDArray[np.float64],
                         rewards, info)
 
 
-#: Columns of an episode's ten uniform draws (kkgym.envs.engine draws them): three for the torus,
-#: six for the initial state (start_rows' u), one scaled by KEY_SCALE to the in-step generator's
-#: 53-bit key.
-U_PARAMS = 0
-U_STATE = 3
-U_KEY = 9
-N_DRAWS = 10
-KEY_SCALE = 9007199254740992.0  # 2^53
-
-
 @_jit
 def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                 cfg: NDArray[np.float64], rng: NDArray[np.uint64], work: NDArray[np.float64],
@@ -842,11 +849,8 @@ def vector_step(par: bool, b: NDArray[np.float64], actions: NDArray[np.float32],
                 i = rows[k]
                 for j in range(N_DRAWS):
                     draws[k, j] = _call_next_double(gen_ptrs[i, 0], gen_ptrs[i, 1])  # type: ignore[call-arg]
-        keys = np.empty(m, dtype=np.uint64)
-        for k in range(m):
-            keys[k] = np.uint64(draws[k, U_KEY] * KEY_SCALE)  # truncation, as int() in Python
-        bad = start_rows(rows, draws[:, U_STATE:U_STATE + 6], keys, over, packed, bound, lim, b,
-                         cfg, rng, work, obs, terms, diag, steps)
+        bad = start_from_draws(rows, draws, over, packed, bound, lim, b, cfg, rng, work, obs,
+                               terms, diag, steps)
         if bad >= 0:
             return -2 - bad
     j = 0

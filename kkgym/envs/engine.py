@@ -199,7 +199,7 @@ class Engine:
         self._auto = _AutoParallel(self.n)
         self._step_serial = C.FastCall("step_batch")
         self._start_one = C.FastCall("start_rows")
-        self._start_many = C.FastCall("start_rows")
+        self._start_many = C.FastCall("start_from_draws")
         self._vector_step = C.FastCall("vector_step")
         self._finite = C.FastCall("actions_finite")
 
@@ -350,11 +350,9 @@ class Engine:
         :meth:`reset_row` row by row, in one compiled call."""
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         v, packed, bound, params = self._restart_inputs(rows, gens)
-        m = len(rows)
         bad = int(self._start_many(  # type: ignore[call-overload]
-            rows, np.ascontiguousarray(v[:, _U_STATE]), (v[:, _U_KEY] * _KEY_SCALE).astype(np.uint64),
-            self._no_override[:m], packed, bound, self._lim, self.buf, self.cfg, self.rng, self.work,
-            self.obs, self.terms, self.diag, self.steps))
+            rows, v, self._no_override, packed, bound, self._lim, self.buf, self.cfg, self.rng,
+            self.work, self.obs, self.terms, self.diag, self.steps))
         self._set_params(rows, params, len(rows) if bad < 0 else bad)
         if bad >= 0:
             raise self._refused(rows, bad, v, params)
@@ -398,8 +396,8 @@ class Engine:
             auto.record(par, time.perf_counter() - t0)
         if ended == -1:
             raise_nonfinite(actions)
-        if rows.size:
-            self._set_params(rows, params, -2 - ended if ended < -1 else len(rows))
+        if m:
+            self._set_params(rows, params, -2 - ended if ended < -1 else m)
         if ended < -1:
             raise self._refused(rows, -2 - ended, v, params)
         return ended
