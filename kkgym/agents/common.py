@@ -26,7 +26,7 @@ import kkgym
 
 NATIVE_VECTOR_ENTRY = "kkgym.envs.vector:FallingTorusVectorEnv"
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 

@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from agents import heuristics as H
-from agents.common import (
+from kkgym.agents import heuristics as H
+from kkgym.agents.common import (
     PRETRAINED_DIR,
     Algo,
     SB3Controller,
@@ -470,7 +470,8 @@ def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Pa
 
 
 def load_pretrained(env_id: str = "FallingTorus-v0", algo: Algo | str = Algo.PPO) -> SB3Controller:
-    """The pretrained policy for ``env_id`` and ``algo`` from ``agents/pretrained``."""
+    """The pretrained policy for ``env_id`` and ``algo`` shipped in ``kkgym/pretrained`` (the same
+    as :func:`kkgym.pretrained.load`)."""
     a = Algo(algo)
     for entry in load_manifest()["policies"]:
         if entry["env_id"] == env_id and entry["algo"] == a.value:
