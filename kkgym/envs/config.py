@@ -243,32 +243,67 @@ class EnvConfig:
         return out
 
     def observation_bounds(self) -> NDArray[np.float32]:
-        """Upper bounds (symmetric) of the scaled observation that no reachable state exceeds.
+        """Upper bounds of the scaled observation that no reachable state exceeds (the lower bounds
+        are their negatives, except the height's: :meth:`observation_low`).
 
-        |U| grows at most at |f| <= (|gamma - 1| + |k_circ|) g / (gamma + 1/2) (the A Omega x U term
-        only turns U); the rotational energy gains at most |u| |Omega|, so
-        |Omega| <= sqrt(I_max/I_min) |Omega_0| + |u|_max t / I_min; the centre rises at most at the
-        speed bound. All over the episode time limit, worst case over the randomization corners, with
-        the truncated noise on top.
+        The speed, in-plane and spin rates are those of :meth:`reachable` at the episode's time
+        limit, worst case over the randomization box; the centre rises at most at the speed bound;
+        the truncated noise goes on top.
         """
         t = self.max_episode_time + self.control_dt
-        w0 = self.omega0_bound
-        v_max = 0.0
-        w_max = 0.0
-        for c in self.corner_params():
-            a, alpha, ratio = self._bound_terms(c)
-            v_max = max(v_max, V0_BOUND + a * t)
-            w_max = max(w_max, math.sqrt(ratio) * w0 + alpha * t)
+        v_max, w12_max, w3_max = self.reachable(t)
         noise = NOISE_CLIP * self.obs_noise
         z_max = (self.release_height + v_max * t) / self.release_height
         hi = np.empty(OBS_DIM, dtype=np.float64)
         hi[0:3] = v_max / V_SCALE
-        hi[3:6] = w_max / W_SCALE
+        hi[3:5] = w12_max / W_SCALE
+        hi[5] = w3_max / W_SCALE
         hi[6:12] = 1.0
         hi[12] = z_max
         hi = hi * (1.0 + 1e-6) + noise + 1e-6
         return hi.astype(np.float32)
 
+    def observation_low(self) -> NDArray[np.float32]:
+        """Lower bounds of the scaled observation: ``-observation_bounds()``, except the height's,
+        which is 0 (the centre is at least r above the bottom until contact ends the episode) less
+        the truncated noise."""
+        lo = -self.observation_bounds()
+        noise = NOISE_CLIP * self.obs_noise
+        lo[12] = -(noise + 1e-6) if noise > 0.0 else 0.0
+        return lo
+
+    def reachable(self, t: float, params: TorusParams | None = None) -> tuple[float, float, float]:
+        """Bounds on (|U| m/s, |(Omega1, Omega2)| rad/s, |Omega3| rad/s) at time ``t`` (s) of any
+        episode: of a torus ``params``, or (None) of every torus of the randomization box.
+
+        From any start the env allows (|U0| <= V0_BOUND, |Omega0| <= :attr:`omega0_bound`) and any
+        torque it applies (per axis, the bound u = torque bound x (1 + NOISE_CLIP x disturbance)):
+
+        - Speed. In (1), dU/dt = f - A Omega x U, the A Omega x U term only turns U, so
+          d|U|/dt = U.f / |U|. Gravity, buoyancy and circulation give at most
+          G = (|Gamma - 1| + |k_circ|) g, the drag takes DAX |v3|^3 + DIP |U_ip|^3 >= k |U|^3,
+          k = min(DAX, DIP) / sqrt(2) (DAX, DIP the kernel's drag rates), and both are divided by
+          Gamma + 1/2 + B_U delta >= Gamma + 1/2. So |U| <= |U0| + a t with a = G / (Gamma + 1/2), and
+          |U| never rises above max(|U0|, sqrt(G / k)), the speed where the least drag balances the
+          largest force (a torus falling edge-on comes within 2^(1/4) of it).
+        - Rates. With I1 = I2 the gyroscopic terms do not change |(Omega1, Omega2)|:
+          I1 d|Omega12|/dt <= -c1 |Omega12| + sqrt(2) u, and I3 dOmega3/dt = -c3 Omega3 + u3 exactly,
+          so each grows at most linearly (u / I) and never beyond the rate where the viscous torque
+          (8) or (9) balances the largest torque, max(start, u / c).
+
+        Over the box, each rate (a, G / k, u / I, u / c) is taken at its largest among the box's
+        corners: each is monotone in Gamma, eps and D separately (u / c1 in eps because Table 1's
+        g_xy falls more slowly than eps^2 grows: d ln g_xy / d ln(D/d) > -2 over the table, tested),
+        so the corners hold its extremes. A margin of 1 % covers the integrator's error.
+        """
+        a, v_stat2, w12_lin, w12_stat, w3_lin, w3_stat = (
+            self._terms(params) if params is not None else self._box_terms())
+        v0, w0 = V0_BOUND, self.omega0_bound
+        m = 1.0 + BOUND_MARGIN
+        v = min(v0 + a * t, max(v0, math.sqrt(v_stat2) * m))
+        w12 = min(w0 + w12_lin * t, max(w0, w12_stat * m))
+        w3 = min(w0 + w3_lin * t, max(w0, w3_stat * m))
+        return v, w12, w3
 
     @property
     def omega0_bound(self) -> float:
@@ -278,25 +313,38 @@ class EnvConfig:
     def check_episode_params(self, params: TorusParams) -> None:
         """Raise ValueError if a torus given in ``reset(options=...)`` could leave the observation
         bounds (they were derived for the randomization box)."""
-        terms = self._bound_terms(params)
-        corners = [self._bound_terms(c) for c in self.corner_params()]
-        ok = all(terms[k] <= max(c[k] for c in corners) * (1 + 1e-12) for k in range(3))
-        if not ok:
+        mine, box = self._terms(params), self._box_terms()
+        if not all(m <= b * (1 + 1e-12) for m, b in zip(mine, box, strict=True)):
             raise ValueError(
                 "options['params'] must not reach beyond the observation bounds, which were derived "
-                "from the randomization box's corners: its acceleration, torque per smallest moment "
-                "of inertia and inertia ratio must not exceed theirs; got "
-                f"{params!r}; widen gamma_range / eps_range / D_range to allow it"
+                "from the randomization box's corners: its acceleration, drag-limited speed and its "
+                "torque per moment of inertia and per viscous damping coefficient must not exceed "
+                f"theirs; got {params!r}; widen gamma_range / eps_range / D_range to allow it"
             )
 
+    def _terms(self, c: TorusParams) -> tuple[float, float, float, float, float, float]:
+        """The rates of a torus that :meth:`reachable` bounds with (each: larger is wider):
+        (a m/s^2, (G / k) m^2/s^2 (inf without drag), u12 / I1 rad/s^2, u12 / c1 rad/s,
+        u3 / I3 rad/s^2, u3 / c3 rad/s)."""
+        G = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g
+        k = 0.0
+        if c.drag:  # the kernel's drag rates DAX, DIP (TorusParams.pack)
+            dax = 0.5 * c.rho_f * c.C_ax * c.A_ax / c.m_f
+            dip = 0.5 * c.rho_f * c.C_ip * c.A_ip / c.m_f
+            k = min(dax, dip) / math.sqrt(2.0)
+        u3 = self.torque_bound_for(c) * (1.0 + NOISE_CLIP * self.disturbance)
+        u12 = math.sqrt(2.0) * u3
+        return (G / (c.gamma + 0.5), G / k if k > 0.0 else math.inf,
+                u12 / c.I1, u12 / c.c1, u3 / c.I3, u3 / c.c3)
 
-    def _bound_terms(self, c: TorusParams) -> tuple[float, float, float]:
-        """What a torus contributes to the observation bounds: (largest acceleration m/s^2,
-        largest angular acceleration from control + disturbance rad/s^2, I_max / I_min)."""
-        a = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.g / (c.gamma + 0.5)
-        u_max = math.sqrt(3.0) * self.torque_bound_for(c) * (1.0 + NOISE_CLIP * self.disturbance)
-        i_min, i_max = min(c.I1, c.I3), max(c.I1, c.I3)
-        return a, u_max / i_min, i_max / i_min
+    def _box_terms(self) -> tuple[float, ...]:
+        """:meth:`_terms` at their largest over the randomization box's corners."""
+        corners = [self._terms(c) for c in self.corner_params()]
+        return tuple(max(c[j] for c in corners) for j in range(len(corners[0])))
+
+
+#: Relative margin on the stationary bounds of EnvConfig.reachable, for the integrator's error.
+BOUND_MARGIN = 0.01
 
 
 #: Largest initial speed a reset option may set, m/s (part of the observation bounds).

@@ -47,7 +47,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
 
     ## Observation Space
 
-    ``Box(-high, high, (13,), float32)``, each entry a physical quantity over a fixed scale:
+    ``Box(low, high, (13,), float32)``, each entry a physical quantity over a fixed scale:
 
     | index | observation                                        | unit  | scale          |
     |-------|----------------------------------------------------|-------|----------------|
@@ -58,8 +58,11 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     | 12    | height of the centre above the bottom              | m     | release_height |
 
     Rows 6-11 determine the orientation continuously (no quaternion sign flips); cos(tilt) = |obs[8]|.
-    ``high`` is derived from the configuration (``EnvConfig.observation_bounds``): worst-case growth
-    of the speed and angular velocity over ``max_episode_time``, so no reachable state leaves it.
+    ``high`` is derived from the configuration (``EnvConfig.observation_bounds``, ``reachable``):
+    the speed and the angular velocities grow at most linearly over ``max_episode_time`` and never
+    beyond where drag or viscous damping balances the largest force or torque (the default torus:
+    0.35 m/s, 20 rad/s in-plane), so no reachable state leaves it. ``low`` is ``-high`` but for
+    the height, whose bound is 0.
     Optional Gaussian observation noise (``obs_noise``, in scaled units) is truncated at 4 sigma.
 
     ## Rewards
@@ -163,7 +166,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.control_dt}
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         high = self.config.observation_bounds()
-        self.observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self.observation_space = spaces.Box(self.config.observation_low(), high, (OBS_DIM,),
+                                            dtype=np.float32)
         self._engine = Engine(self.config, 1)
         self._needs_reset = True
         self._path: list[NDArray[np.float64]] = []

@@ -88,7 +88,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.parallel = parallel
         self.render_mode = None
         high = self.config.observation_bounds()
-        self.single_observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(self.config.observation_low(), high, (OBS_DIM,),
+                                                   dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
