@@ -41,7 +41,7 @@ from kkgym.agents.common import (
     check_env_id,
     env_construction,
     make_gym_vector_env,
-    read_json,
+    parse_algo,
 )
 
 #: Normal quantile of a two-sided 95 % interval.
@@ -458,11 +458,10 @@ def evaluate_controllers(
 
 # ----- pretrained policies and the README table ---------------------------------------------------
 def load_manifest(path: str | Path | None = None) -> dict[str, Any]:
-    p = Path(path) if path is not None else PRETRAINED_DIR / "manifest.json"
-    m = read_json(p, "pretrained manifest")
-    if not isinstance(m, dict) or "policies" not in m:
-        raise ValueError(f"pretrained manifest {p} has no 'policies' list")
-    return m
+    """The pretrained manifest (:func:`kkgym.pretrained.manifest`), by default the shipped one."""
+    import kkgym.pretrained
+
+    return kkgym.pretrained.manifest(Path(path) if path is not None else PRETRAINED_DIR / "manifest.json")
 
 
 def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Path:
@@ -470,13 +469,11 @@ def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Pa
 
 
 def load_pretrained(env_id: str = "FallingTorus-v0", algo: Algo | str = Algo.PPO) -> SB3Controller:
-    """The pretrained policy for ``env_id`` and ``algo`` shipped in ``kkgym/pretrained`` (the same
-    as :func:`kkgym.pretrained.load`)."""
-    a = Algo(algo)
-    for entry in load_manifest()["policies"]:
-        if entry["env_id"] == env_id and entry["algo"] == a.value:
-            return SB3Controller.load(a, pretrained_path(entry))
-    raise ValueError(f"no pretrained {a.value} policy for {env_id!r} in {PRETRAINED_DIR}")
+    """The pretrained policy for ``env_id`` and ``algo`` shipped in ``kkgym/pretrained``
+    (:func:`kkgym.pretrained.load`)."""
+    import kkgym.pretrained
+
+    return kkgym.pretrained.load(env_id, parse_algo(algo).value)
 
 
 def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,

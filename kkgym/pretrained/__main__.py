@@ -1,0 +1,5 @@
+import sys
+
+from kkgym.pretrained import main
+
+sys.exit(main())

@@ -1,0 +1,126 @@
+"""kkgym.pretrained: the loader, list(), and the model cards generated from the manifest."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import kkgym  # noqa: F401
+import kkgym.pretrained as P
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_list_is_the_manifest_and_every_file_ships() -> None:
+    entries = json.loads(P.MANIFEST.read_text())["policies"]
+    policies = P.list()
+    assert [p.name for p in policies] == [e["name"] for e in entries]
+    for p in policies:
+        assert p.model.is_file() and p.card.is_file(), p.name
+        assert p.vecnormalize is None or p.vecnormalize.is_file(), p.name
+        assert p.model.parent == P.FOLDER
+        assert 0.0 <= p.success_ci95[0] <= p.success_rate <= p.success_ci95[1] <= 1.0
+    assert {p.algo for p in P.list("FallingTorus-v0")} >= {"ppo", "sac", "td3"}
+    assert all(p.env_id == "FallingTorusZigzag-v0" for p in P.list("FallingTorusZigzag-v0"))
+    assert [p.name for p in P.list(algo="SAC")] == ["sac-FallingTorus-v0"]
+
+
+def test_load_normalises_observations_like_training() -> None:
+    """The controller's actions are those of plain ``PPO.load`` on observations normalised by the
+    shipped VecNormalize statistics, and differ from the model on raw observations."""
+    from stable_baselines3 import PPO
+
+    from kkgym.agents.common import load_vecnormalize_stats
+
+    policy = P.load("FallingTorus-v0", algo="ppo")
+    assert policy.name == "ppo (pretrained)"
+    env = gym.make("FallingTorus-v0")
+    obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
+    p = P.find("FallingTorus-v0", "ppo")
+    assert p.vecnormalize is not None
+    model = PPO.load(p.model, device="cpu")
+    stats = load_vecnormalize_stats(p.vecnormalize)
+    expected, _ = model.predict(stats.normalize_obs(obs).astype(np.float32), deterministic=True)
+    got, _ = policy.predict(obs, deterministic=True)
+    assert got.dtype == np.float32 and got.shape == (8, 3)
+    np.testing.assert_allclose(got, np.clip(expected, -1, 1), atol=1e-6)
+    raw, _ = model.predict(obs.astype(np.float32), deterministic=True)
+    assert not np.allclose(got, np.clip(raw, -1, 1), atol=1e-3)
+    single, _ = policy.predict(obs[0], deterministic=True)
+    assert single.shape == (3,) and env.action_space.contains(single)
+
+
+def test_load_lands_flat() -> None:
+    """One held-out episode of the shipped land-flat PPO lands within the success tilt."""
+    policy = P.load("FallingTorus-v0")
+    env = gym.make("FallingTorus-v0")
+    obs, _ = env.reset(seed=10_000)
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    assert info["landed"] and info["tilt_at_landing_deg"] <= env.unwrapped.config.success_tilt_deg  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize(("env_id", "algo"), [("FallingTorusZigzag-v0", "sac"), ("CartPole-v1", "ppo"),
+                                              ("FallingTorus-v0", "dqn")])
+def test_unknown_pair_names_what_ships(env_id: str, algo: str) -> None:
+    with pytest.raises(ValueError, match=r"no pretrained .*shipped: .*FallingTorus-v0 \(ppo\)"):
+        P.load(env_id, algo=algo)
+
+
+def test_shipped_cards_are_generated_from_the_manifest() -> None:
+    assert P.write_cards(check=True) == [], "run python -m kkgym.pretrained --cards"
+    for p in P.list():
+        text = p.card.read_text()
+        lo, hi = p.success_ci95
+        assert f"[{100 * lo:.4g}, {100 * hi:.4g}]" in text, p.name
+        assert f"python train.py --algo {p.algo} --env {p.env_id}" in text
+        assert f'kkgym.pretrained.load("{p.env_id}", algo="{p.algo}")' in text
+        assert f"{p.training_steps:,} environment steps" in text
+        for k, v in p.entry["versions"].items():
+            assert f"{k} {v}" in text
+
+
+def test_card_check_sees_a_changed_manifest(tmp_path: Path) -> None:
+    shutil.copy(P.MANIFEST, tmp_path / "manifest.json")
+    written = P.write_cards(tmp_path)
+    assert len(written) == len(P.list()) and P.write_cards(tmp_path, check=True) == []
+    m = json.loads((tmp_path / "manifest.json").read_text())
+    m["policies"][0]["eval"]["success_rate"] = 0.5
+    (tmp_path / "manifest.json").write_text(json.dumps(m))
+    assert P.write_cards(tmp_path, check=True) == [tmp_path / f"{m['policies'][0]['name']}.md"]
+
+
+def test_train_command_reproduces_the_run_length() -> None:
+    """A run longer than its hyperparameter file's n_timesteps gets --total-timesteps."""
+    zz = P.find("FallingTorusZigzag-v0").entry
+    assert zz["training_steps"] > zz["hyperparams"]["n_timesteps"]
+    assert P.train_command(zz).endswith(f"--total-timesteps {zz['training_steps']}")
+    assert "--total-timesteps" not in P.train_command(P.find("FallingTorus-v0").entry)
+
+
+def test_corrupt_manifest_is_a_value_error(tmp_path: Path) -> None:
+    (tmp_path / "manifest.json").write_text("{not json")
+    with pytest.raises(ValueError, match="manifest.*corrupt"):
+        P.manifest(tmp_path / "manifest.json")
+    (tmp_path / "manifest.json").write_text("{}")
+    with pytest.raises(ValueError, match="no 'policies' list"):
+        P.manifest(tmp_path / "manifest.json")
+
+
+def test_module_lists_and_checks() -> None:
+    out = subprocess.run([sys.executable, "-m", "kkgym.pretrained", "--check"], capture_output=True,
+                         text=True, check=False)
+    assert out.returncode == 0, out.stdout + out.stderr
+    out = subprocess.run([sys.executable, "-m", "kkgym.pretrained"], capture_output=True, text=True,
+                         check=True)
+    assert len(out.stdout.splitlines()) == len(P.list())
