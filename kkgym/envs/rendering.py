@@ -7,6 +7,8 @@ Imported lazily by the env, so matplotlib is only needed when rendering
 from __future__ import annotations
 
 import math
+import os
+import sys
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +18,29 @@ from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
 
 WIDTH, HEIGHT, DPI = 800, 420, 80
+#: matplotlib backends that draw off-screen only: render_mode="human" would show nothing.
+NON_INTERACTIVE = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
+_FIX = ('use render_mode="rgb_array" and record the frames (gymnasium.wrappers.RecordVideo, or '
+        '`kkgym watch ID --gif out.gif` / `--video out.mp4`; rl_zoo3.enjoy: --no-render), or run '
+        'where a display is available (a desktop session, ssh -X, or xvfb-run)')
+
+
+def require_display() -> None:
+    """Raise RuntimeError naming the fix when render_mode="human" cannot show anything: on Linux
+    and other X11/Wayland systems without $DISPLAY or $WAYLAND_DISPLAY, or wherever matplotlib
+    can only draw off-screen (no GUI toolkit, or MPLBACKEND / an earlier choice set Agg)."""
+    if sys.platform not in ("darwin", "win32") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(f'render_mode="human" needs a display, and neither $DISPLAY nor '
+                           f"$WAYLAND_DISPLAY is set: {_FIX}")
+    import matplotlib.pyplot as plt
+
+    backend = str(plt.get_backend()).lower()
+    if backend in NON_INTERACTIVE:
+        raise RuntimeError(f'render_mode="human" needs an interactive matplotlib backend, but '
+                           f"matplotlib draws with {backend!r} (off-screen: no GUI toolkit found, or "
+                           f"MPLBACKEND or an earlier matplotlib.use chose it): install one (e.g. "
+                           f"`pip install pyqt6`, or the system's python3-tk), or {_FIX}")
 
 
 def torus_surface(
@@ -35,6 +60,8 @@ class TorusRenderer:
     def __init__(self, human: bool = False) -> None:
         self.human = human
         self._plt = pyplot("render", interactive=human)
+        if human:
+            require_display()
         if human:
             self._plt.ion()
         self.fig = self._plt.figure(figsize=(WIDTH / DPI, HEIGHT / DPI), dpi=DPI)
@@ -64,9 +91,13 @@ class TorusRenderer:
         ax.set_ylim(cy - half, cy + half)
         ax.set_zlim(0.0, top)
         ax.set_box_aspect((1.0, 1.0, min(3.0, top / (2.0 * half))))
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
+        # Few, small tick labels: the default ones (7-8 per axis at 10 pt) overlap at this size.
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(self._plt.MaxNLocator(3))
+        ax.tick_params(labelsize=7, pad=1)
+        ax.set_xlabel("x (m)", fontsize=8, labelpad=2)
+        ax.set_ylabel("y (m)", fontsize=8, labelpad=2)
+        ax.set_zlabel("z (m)", fontsize=8, labelpad=2)
         tilt = math.degrees(float(tilt_of(y[6:10])))
         ax.set_title(f"t = {time:5.2f} s   height {pos[2]:.3f} m")
         # Close-up: the torus at the origin in its orientation, with the vertical for reference.

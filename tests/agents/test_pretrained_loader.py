@@ -110,7 +110,7 @@ def test_train_command_reproduces_the_run_length() -> None:
 
 def test_corrupt_manifest_is_a_value_error(tmp_path: Path) -> None:
     (tmp_path / "manifest.json").write_text("{not json")
-    with pytest.raises(ValueError, match="manifest.*corrupt"):
+    with pytest.raises(ValueError, match=r"manifest.*corrupt"):
         P.manifest(tmp_path / "manifest.json")
     (tmp_path / "manifest.json").write_text("{}")
     with pytest.raises(ValueError, match="no 'policies' list"):
