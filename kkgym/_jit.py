@@ -277,6 +277,24 @@ class _LockedIndex(caching.IndexDataCacheFile):
 
 
 _WARNED: set[str] = set()
+#: Printed once per process, at the first compile: a first step that compiles for a minute or two
+#: must not look hung. The time is that of benchmarks/first_step.py on 2 cores.
+COMPILE_MESSAGE = ("kkgym: compiling its numba code for this machine, once per version of its "
+                   "source (up to 1-2 min on 2 cores; later runs load it in seconds) into {folder} "
+                   "(`kkgym cache` shows it, `kkgym cache --clear` clears it)")
+_ANNOUNCED = False
+
+
+def _announce_compile() -> None:
+    """Say once per process, on the ``kkgym`` logger (WARNING, so that it shows without any logging
+    set up; ``logging.getLogger("kkgym").setLevel(logging.ERROR)`` silences it), that a compile
+    starts, how long it takes and where its result goes."""
+    global _ANNOUNCED
+    if not _ANNOUNCED:
+        _ANNOUNCED = True
+        import logging
+
+        logging.getLogger("kkgym").warning(COMPILE_MESSAGE.format(folder=cache_folder()))
 
 
 def _warn_once(what: str, err: BaseException) -> None:
@@ -300,10 +318,13 @@ class _Cache(caching.FunctionCache):
 
     def load_overload(self, sig: Any, target_context: Any) -> Any:
         try:
-            return super().load_overload(sig, target_context)
+            found = super().load_overload(sig, target_context)
         except Exception as err:  # a damaged or foreign file: compile instead
             _warn_once("read", err)
-            return None
+            found = None
+        if found is None:
+            _announce_compile()
+        return found
 
     def save_overload(self, sig: Any, data: Any) -> None:
         try:
