@@ -1,11 +1,14 @@
-"""Copy a finished training run into ``agents/pretrained`` and record it in ``manifest.json``.
+"""Copy a finished training run into ``kkgym/pretrained`` and record it in ``manifest.json``.
 
     python -m agents.publish runs/FallingTorus-v0__ppo__0__20250101-120000
 
 With ``--best``, the run's best periodic-evaluation model (``best_model.zip``, kept by train.py by
 success rate) is published instead of the final one.
 
-The model goes to ``agents/pretrained/{algo}-{env}.zip`` (and its VecNormalize statistics to
+A policy that ships already (same algorithm and env id) is replaced only with ``--force``: without
+it, the shipped and the new evaluation are shown side by side and nothing changes.
+
+The model goes to ``kkgym/pretrained/{algo}-{env}.zip`` (and its VecNormalize statistics to
 ``{algo}-{env}.vecnormalize.pkl``), is evaluated on held-out seeded episodes (default 200 from seed
 10000: training resets start at seeds 0..n_envs-1), and its manifest entry holds the env id,
 algorithm, training steps and wall time, seed, hyperparameters and the evaluation figures.
@@ -23,8 +26,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from agents.common import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller, read_json
-from agents.evaluate import README_EPISODES, README_SEED, evaluate_controllers, task_of
+from kkgym.agents.common import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller, read_json
+from kkgym.agents.evaluate import README_EPISODES, README_SEED, evaluate_controllers, task_of
 
 #: Success rate each task's pretrained policy must reach (checked by tests/agents/test_pretrained.py
 #: on a small seeded set, with some slack).
@@ -34,10 +37,51 @@ EVAL_EPISODES = README_EPISODES
 EVAL_SEED = README_SEED
 
 
+class ReplaceRefusedError(ValueError):
+    """A shipped policy of that name exists and ``force`` was not given (nothing was changed)."""
+
+
+def _row(ev: dict[str, Any], key: str, scale: float = 1.0, fmt: str = "{:.3g}") -> str:
+    v = ev.get(key)
+    return "-" if v is None else fmt.format(scale * v)
+
+
+def compare(old: dict[str, Any] | None, new: dict[str, Any]) -> str:
+    """The shipped entry and the candidate side by side (markdown): evaluation and provenance."""
+    def success(e: dict[str, Any]) -> str:
+        ev = e["eval"]
+        lo, hi = ev.get("success_ci95") or (math.nan, math.nan)
+        return f"{100 * ev['success_rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+    rows = [
+        ("success (95 % interval)", success),
+        ("landed", lambda e: _row(e["eval"], "landed_rate", 100, "{:.1f} %")),
+        ("tilt at landing, mean (deg)", lambda e: _row(e["eval"], "tilt_mean_deg")),
+        ("landing speed, mean (m/s)", lambda e: _row(e["eval"], "landing_speed_mean")),
+        ("return, mean", lambda e: _row(e["eval"], "return_mean")),
+        ("episodes, first seed", lambda e: f"{e['eval']['episodes']}, {e['eval'].get('seed')}"),
+        ("training steps", lambda e: f"{e['training_steps']:,}"),
+        ("run", lambda e: f"`{e.get('run')}`"),
+    ]
+    head = "| | shipped | candidate |\n|---|---|---|"
+    body = [f"| {label} | {f(old) if old else '(none)'} | {f(new)} |" for label, f in rows]
+    return "\n".join([head, *body])
+
+
 def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
-            dest: Path = PRETRAINED_DIR, best: bool = False) -> dict[str, Any]:
+            dest: Path = PRETRAINED_DIR, best: bool = False, force: bool = False,
+            report: Any = None) -> dict[str, Any]:
     """Publish the run's final model, or with ``best`` the best model of its periodic evaluations
-    (``best_model.zip``, by success rate; see train.py), with its VecNormalize statistics."""
+    (``best_model.zip``, by success rate; see train.py), with its VecNormalize statistics.
+
+    The candidate is evaluated from the run folder first. When ``dest`` already ships a policy of
+    the same name, the two evaluations are compared (printed to ``report``, a file, default
+    stderr) and the shipped one is replaced only with ``force``; otherwise :class:`ReplaceRefusedError` is
+    raised and nothing changes. The model cards in ``dest`` are regenerated from the manifest.
+    """
+    import kkgym.pretrained
+
+    report = sys.stderr if report is None else report
     d = Path(run_dir)
     args = read_json(d / "args.json", "run arguments")
     status = read_json(d / "status.json", "run status")
@@ -59,13 +103,8 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
                     "eval_success_rate": rec["success_rate"], "eval_mean_reward": rec["mean_reward"],
                     "run_total_steps": int(status["num_timesteps"]),
                     "run_wall_time_s": round(float(status["wall_time_s"]), 1)}
-    dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(model_file, dest / f"{name}.zip")
-    vn = None
-    if vn_file.is_file():
-        vn = f"{name}.vecnormalize.pkl"
-        shutil.copyfile(vn_file, dest / vn)
-    ctrl = SB3Controller.load(algo, dest / f"{name}.zip")
+    vn = f"{name}.vecnormalize.pkl" if vn_file.is_file() else None
+    ctrl = SB3Controller.load(algo, model_file, vecnormalize=vn_file if vn else False)
     ev = evaluate_controllers({name: ctrl}, env_id, episodes, seed,
                               args["resolved"].get("env_kwargs") or {})
     s = asdict(ev.summaries[0])
@@ -88,11 +127,24 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
     manifest_path = dest / "manifest.json"
     manifest = read_json(manifest_path, "manifest") if manifest_path.is_file() else {
         "policies": []}
+    old = next((p for p in manifest["policies"] if p["name"] == name), None)
+    if old is not None:
+        print(f"{name}: the shipped policy and this candidate\n{compare(old, entry)}", file=report)
+        if not force:
+            raise ReplaceRefusedError(f"{dest / name}.zip is shipped already: not replaced (compare the "
+                          f"evaluations above; pass --force to replace it)")
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(model_file, dest / f"{name}.zip")
+    if vn:
+        shutil.copyfile(vn_file, dest / vn)
+    else:
+        (dest / f"{name}.vecnormalize.pkl").unlink(missing_ok=True)
     manifest["policies"] = [p for p in manifest["policies"] if p["name"] != name] + [entry]
     manifest["policies"].sort(key=lambda p: (p["env_id"], p["algo"]))
     manifest["note"] = ("Generated by `python -m agents.publish RUN_DIR`; eval: held-out episodes, "
                         "reset seeds seed..seed+episodes-1.")
     manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
+    kkgym.pretrained.write_cards(dest)
     return entry
 
 
@@ -101,13 +153,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("run_dir", nargs="+", help="finished run folders")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--dest", type=Path, default=PRETRAINED_DIR,
+                   help="the folder of shipped policies (default: the checkout's kkgym/pretrained)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a shipped policy of the same name (otherwise refused, after "
+                        "showing the shipped and the new evaluation side by side)")
     p.add_argument("--best", action="store_true",
                    help="publish the run's best periodic-evaluation model (best_model.zip, by "
                         "success rate) instead of its final model")
     a = p.parse_args(argv)
     try:
         for d in a.run_dir:
-            e = publish(d, a.episodes, a.seed, best=a.best)
+            e = publish(d, a.episodes, a.seed, dest=a.dest, best=a.best, force=a.force)
             ev = e["eval"]
             lo, hi = ev["success_ci95"]
             print(f"{e['name']}: {e['training_steps']} steps, {e['wall_time_s']} s; success "
