@@ -1,0 +1,73 @@
+"""kkgym.zoo: the shipped policies in the RL Zoo's layout (rl_zoo3.enjoy -f finds them), and the
+native vector env as the Zoo's vec_env_cls."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rl_zoo3")
+pytest.importorskip("requests")  # rl_zoo3.enjoy imports it (the train extra)
+
+import kkgym.pretrained
+from kkgym import zoo
+
+
+def test_export_layout_and_reexport(tmp_path: Path) -> None:
+    runs = zoo.export_pretrained(tmp_path)
+    assert len(runs) == len(kkgym.pretrained.list())
+    for p in kkgym.pretrained.list():
+        run = tmp_path / p.algo / f"{p.env_id}_1"
+        assert run in runs
+        assert (run / f"{p.env_id}.zip").read_bytes() == p.model.read_bytes()
+        assert (run / p.env_id / "config.yml").is_file() and (run / p.env_id / "args.yml").is_file()
+        assert (run / p.env_id / "vecnormalize.pkl").is_file() == (p.vecnormalize is not None)
+    # a later export replaces its own folders; a folder the Zoo made is left alone
+    (tmp_path / "ppo" / "FallingTorusHelical-v0_2").mkdir()
+    again = zoo.export_pretrained(tmp_path, env_ids=["FallingTorusHelical-v0"])
+    assert again == [tmp_path / "ppo" / "FallingTorusHelical-v0_1"]
+    with pytest.raises(ValueError, match="no shipped policy for \\['CartPole-v1'\\]"):
+        zoo.export_pretrained(tmp_path, env_ids=["CartPole-v1"])
+
+
+def test_enjoy_finds_and_runs_an_exported_policy(tmp_path: Path) -> None:
+    zoo.export_pretrained(tmp_path, env_ids=["FallingTorus-v0"])
+    out = subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "FallingTorus-v0",
+         "--gym-packages", "kkgym", "-f", str(tmp_path), "--no-render", "-n", "300"],
+        capture_output=True, text=True, cwd=tmp_path, check=False, timeout=1200)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    assert f"Loading {tmp_path}/ppo/FallingTorus-v0_1/FallingTorus-v0.zip" in out.stdout
+    assert "Loading running average" in out.stdout  # the VecNormalize statistics
+    assert "Mean reward" in out.stdout
+
+
+def test_native_vec_env_cls() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    from kkgym.sb3 import FallingTorusSB3VecEnv
+
+    # make_vec_env asks for render_mode="rgb_array" by default, as in the Zoo's training
+    venv = make_vec_env("FallingTorus-v0", n_envs=8, vec_env_cls=zoo.native_vec_env)
+    assert isinstance(venv, VecMonitor) and venv.num_envs == 8
+    inner = venv.venv
+    while not isinstance(inner, FallingTorusSB3VecEnv):
+        inner = inner.venv
+    obs = venv.reset()
+    assert obs.shape == (8, 13)
+    _, reward, done, _ = venv.step(np.zeros((8, 3), dtype=np.float32))
+    assert reward.shape == (8,) and not done.any()
+    venv.close()
+    # on screen (enjoy without --no-render) or a non-kkgym env: the Zoo's DummyVecEnv
+    venv = make_vec_env("FallingTorus-v0", n_envs=2, vec_env_cls=zoo.native_vec_env,
+                        env_kwargs={"render_mode": "human"})
+    assert isinstance(venv, DummyVecEnv)
+    venv.close()
+    venv = make_vec_env("Pendulum-v1", n_envs=2, vec_env_cls=zoo.native_vec_env)
+    assert isinstance(venv, DummyVecEnv)
+    venv.close()
