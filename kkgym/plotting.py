@@ -25,43 +25,68 @@ def _plt() -> Any:
     return pyplot("plots")
 
 
+#: A fall's 3D panel is drawn to scale (equal x, y, z) unless its height is more than this many
+#: times its horizontal extent; then z is compressed to that ratio and its label says by how much.
+MAX_Z_STRETCH = 3.0
+
+
 def plot_falls(
     falls: Sequence[tuple[str, Array]], dt: float, D: float, path: str | Path | None = None,
-    classify: bool = True, title: str | None = None,
+    classify: bool = True, title: str | None = None, regimes: Sequence[str | None] | None = None,
+    success_tilt_deg: float | None = None,
 ) -> Any:
     """Draw one or more falls side by side: each a 3D path with its shadow on the bottom (the
-    horizontal projection), and underneath, the tilt over time; the classifier's regime in the title.
+    horizontal projection) and its end marked, and underneath, the tilt over time.
 
     ``falls`` is a list of (label, states (M, 13) sampled every dt seconds); D (m) sets the scale.
-    Returns the matplotlib figure (and writes it to ``path`` when given).
+    The regime in each title is ``regimes[k]`` when given (an episode's ``info["regime"]``, the
+    verdict the task scores), else with ``classify`` the classifier's on the recorded path. With
+    ``success_tilt_deg`` the tilt panels show the land-flat task's success line. The 3D axes are
+    to scale (x, y and z alike, see MAX_Z_STRETCH). Returns the matplotlib figure (and writes it
+    to ``path`` when given).
     """
     plt = _plt()
     n = len(falls)
-    fig = plt.figure(figsize=(4.2 * n, 7.0))
+    fig = plt.figure(figsize=(4.2 * n, 7.4))
     for k, (label, states) in enumerate(falls):
         s = np.asarray(states, dtype=np.float64)
         x, y, z = s[:, 10], s[:, 11], s[:, 12]
-        regime = ""
-        if classify:
+        regime = regimes[k] if regimes is not None else None
+        if regime is None and classify:
             from kkgym.envs.regime_info import classify_path
 
             regime = classify_path(s, dt, D).value
         ax = fig.add_subplot(2, n, k + 1, projection="3d")
-        ax.plot(x, y, z, color="tab:blue", lw=1.2)
-        ax.plot(x, y, np.zeros_like(z), color="0.55", lw=0.8)  # horizontal projection
-        ax.scatter([x[-1]], [y[-1]], [z[-1]], color="tab:orange", s=12)
+        ax.plot(x, y, z, color="tab:blue", lw=1.2, label="path of the centre")
+        ax.plot(x, y, np.zeros_like(z), color="0.55", lw=0.8, label="its projection on the bottom")
+        ax.scatter([x[0]], [y[0]], [z[0]], color="tab:green", s=14, label="release")
+        ax.scatter([x[-1]], [y[-1]], [z[-1]], color="tab:orange", s=14, label="end of the episode")
         half = max(0.5 * max(np.ptp(x), np.ptp(y)), 3.0 * D)
         cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+        top = max(float(z.max()), 1e-3)
         ax.set_xlim(cx - half, cx + half)
         ax.set_ylim(cy - half, cy + half)
-        ax.set_zlim(0.0, max(z.max(), 1e-3))
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
+        ax.set_zlim(0.0, top)
+        stretch = top / (2.0 * half)
+        ax.set_box_aspect((1.0, 1.0, min(stretch, MAX_Z_STRETCH)))
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)", fontsize=8)
+        squeeze = stretch / MAX_Z_STRETCH
+        ax.set_zlabel("z (m)" if squeeze <= 1.0 else f"z (m, drawn {squeeze:.1f}x shorter)",
+                      fontsize=8)
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(plt.MaxNLocator(4))
+        ax.tick_params(labelsize=7, pad=0)
         ax.set_title(f"{label}\nregime: {regime}" if regime else label, fontsize=10)
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=7, frameon=False, bbox_to_anchor=(-0.05, 1.02))
         ax2 = fig.add_subplot(2, n, n + k + 1)
         t = dt * np.arange(len(s))
-        ax2.plot(t, np.degrees(np.asarray(tilt_of(s[:, 6:10]))), color="tab:red")
+        ax2.plot(t, np.degrees(np.asarray(tilt_of(s[:, 6:10]))), color="tab:red", label="tilt")
+        if success_tilt_deg is not None:
+            ax2.axhline(success_tilt_deg, color="tab:green", ls="--", lw=1.0,
+                        label=f"success: tilt ≤ {success_tilt_deg:g}° at contact")
+            ax2.legend(loc="upper right", fontsize=7)
         ax2.set_xlabel("time (s)")
         ax2.set_ylabel("tilt (deg)")
         ax2.set_ylim(0.0, 90.0)

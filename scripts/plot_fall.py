@@ -1,10 +1,13 @@
 """Draw falls of a kkgym task under controllers: the 3D path with its horizontal projection, the
-tilt over time and the classified regime, side by side. This also makes the README's picture.
+tilt over time and, on a regime task, the regime the episode was scored with (``info["regime"]``),
+side by side. This also makes the README's picture.
 
     python scripts/plot_fall.py --env FallingTorus-v0 --controllers zero pd --seed 3 --out docs/img/fall.png
-    python scripts/plot_fall.py --env FallingTorusZigzag-v0 --controllers zero sinusoidal --out zz.png
+    python scripts/plot_fall.py --env FallingTorusZigzag-v0 --controllers zero zigzag_tilt --out zz.png
 
-Controllers are the heuristics of ``agents.heuristics`` by name, or ``algo:path/to/model.zip``.
+Controllers are the heuristics of ``kkgym.agents.heuristics`` by name (with arguments, as in
+``sinusoidal:amplitude=1,frequency_hz=0.5``), ``pretrained`` (the shipped PPO) or
+``algo:path/to/model.zip``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import kkgym  # noqa: F401
 from kkgym.plotting import plot_falls
 
 
-def run(env_id: str, controller: object, seed: int, options: dict | None) -> np.ndarray:
+def run(env_id: str, controller: object, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
+    """The recorded states of one episode and its last info."""
     env = gym.make(env_id, render_mode="rgb_array")  # render_mode keeps the path
     obs, _ = env.reset(seed=seed, options=options)
     state = None
@@ -31,13 +35,13 @@ def run(env_id: str, controller: object, seed: int, options: dict | None) -> np.
     while True:
         action, state = controller.predict(obs, state=state, episode_start=start, deterministic=True)  # type: ignore[attr-defined]
         start = np.zeros(1, dtype=bool)
-        obs, _, term, trunc, _ = env.step(np.asarray(action, dtype=np.float32))
+        obs, _, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
         if term or trunc:
-            return env.unwrapped.path  # type: ignore[attr-defined, no-any-return]
+            return env.unwrapped.path, info  # type: ignore[attr-defined]
 
 
 def main(argv: list[str] | None = None) -> None:
-    from agents.evaluate import make_controller
+    from kkgym.cli import resolve_policy
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="FallingTorus-v0")
@@ -48,13 +52,17 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     options = None if args.tilt_deg is None else {"tilt_deg": args.tilt_deg}
     env = gym.make(args.env)
-    dt = env.unwrapped.config.control_dt  # type: ignore[attr-defined]
-    D = env.unwrapped.config.nominal.D  # type: ignore[attr-defined]
-    falls = []
+    cfg = env.unwrapped.config  # type: ignore[attr-defined]
+    land_flat = cfg.task.value == "land_flat"
+    falls, regimes = [], []
     for name in args.controllers:
-        ctrl = make_controller(name, args.env)
-        falls.append((f"{name}", run(args.env, ctrl, args.seed, options)))
-    plot_falls(falls, dt, D, path=args.out, classify=args.env != "FallingTorus-v0",
+        label, ctrl = resolve_policy(name, args.env)
+        states, info = run(args.env, ctrl, args.seed, options)
+        falls.append((label, states))
+        regimes.append(info.get("regime"))
+    plot_falls(falls, cfg.control_dt, cfg.nominal.D, path=args.out, classify=False,
+               regimes=None if land_flat else regimes,
+               success_tilt_deg=cfg.success_tilt_deg if land_flat else None,
                title=f"{args.env}, seed {args.seed}")
     print(f"wrote {args.out}")
 
