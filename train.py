@@ -504,8 +504,8 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from agents import common
-    from agents.evaluate import TASK_HEURISTICS, evaluate_controllers, make_controller, task_of
+    from kkgym.agents import common
+    from kkgym.agents.evaluate import TASK_HEURISTICS, evaluate_controllers, make_controller, task_of
 
     try:
         algo = common.parse_algo(args.algo)

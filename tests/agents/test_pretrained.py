@@ -1,19 +1,14 @@
-"""The committed policies in agents/pretrained: they load, are small, and meet their task's target."""
+"""The committed policies in kkgym/pretrained: they load, are small, and meet their task's target."""
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
-
 pytest.importorskip("stable_baselines3")
 
-from agents import evaluate as E
-from agents.common import PRETRAINED_DIR, Algo, SB3Controller
+from kkgym.agents import evaluate as E
+from kkgym.agents.common import PRETRAINED_DIR, Algo, SB3Controller
 
 MANIFEST = E.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
 #: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
@@ -34,7 +29,7 @@ def test_published_regime_policies_met_the_target_on_200_episodes() -> None:
     for p in regime:
         assert p["eval"]["episodes"] == 200 and p["eval"]["success_rate"] >= 0.90, p["name"]
         if p["env_id"] in gym.registry:
-            from agents.heuristics import ZeroTorque
+            from kkgym.agents.heuristics import ZeroTorque
 
             eps = E.run_episodes(ZeroTorque(), p["env_id"], 30, seed=E.README_SEED)
             assert sum(e.success for e in eps) <= 3, p["name"]
