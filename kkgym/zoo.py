@@ -95,7 +95,8 @@ def install() -> None:
     """Make the Zoo's ExperimentManager build vector envs with :func:`native_vec_env`."""
     from rl_zoo3.exp_manager import ExperimentManager
 
-    ExperimentManager.default_vec_env_cls = native_vec_env  # type: ignore[assignment]
+    # staticmethod: the Zoo reads it as self.default_vec_env_cls, which would bind a plain function
+    ExperimentManager.default_vec_env_cls = staticmethod(native_vec_env)  # type: ignore[assignment]
 
 
 def _next_run_dir(algo_dir: Path, env_id: str) -> Path:

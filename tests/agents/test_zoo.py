@@ -71,3 +71,14 @@ def test_native_vec_env_cls() -> None:
     venv = make_vec_env("Pendulum-v1", n_envs=2, vec_env_cls=zoo.native_vec_env)
     assert isinstance(venv, DummyVecEnv)
     venv.close()
+
+
+def test_install_sets_the_zoos_default_vec_env_cls() -> None:
+    """The Zoo reads ``self.default_vec_env_cls`` (train) and the class attribute (enjoy): both
+    are native_vec_env itself, not a method bound to the manager."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    zoo.install()
+    assert ExperimentManager.default_vec_env_cls is zoo.native_vec_env
+    manager = ExperimentManager.__new__(ExperimentManager)
+    assert manager.default_vec_env_cls is zoo.native_vec_env
