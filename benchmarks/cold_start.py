@@ -1,0 +1,97 @@
+"""Time of a first step on a new install: numba compiling with an empty cache, then warm.
+
+    python benchmarks/cold_start.py [--repeats 1] [--only single,vector]
+
+Each case runs in a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (cold), then
+again in a fresh process on the cache the cold run left (warm):
+
+- ``single``: ``import kkgym``, ``gym.make("FallingTorus-v0")``, ``reset(seed=0)``, one ``step``;
+- ``vector``: the same with ``gym.make_vec("FallingTorus-v0", num_envs=1024)``.
+
+Printed: wall-clock seconds and the CPU seconds of the process (user + system), per repeat. The
+machine's load shows in the wall figures; CPU seconds are the steadier measure of compile work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_CASE = {
+    "single": (
+        "env = gym.make('FallingTorus-v0')\n"
+        "env.reset(seed=0)\n"
+        "env.step(np.zeros(3, dtype=np.float32))\n"
+    ),
+    "vector": (
+        "env = gym.make_vec('FallingTorus-v0', num_envs=1024)\n"
+        "env.reset(seed=0)\n"
+        "env.step(np.zeros((1024, 3), dtype=np.float32))\n"
+    ),
+}
+
+_PROLOGUE = (
+    "import resource, sys, time\n"
+    "t0 = time.perf_counter()\n"
+    "sys.path.insert(0, {root!r})\n"
+    "import gymnasium as gym\n"
+    "import numpy as np\n"
+    "import kkgym\n"
+)
+_EPILOGUE = (
+    "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
+    "print('RESULT', time.perf_counter() - t0, ru.ru_utime + ru.ru_stime)\n"
+)
+
+
+def run_case(case: str, cache: Path, root: Path = ROOT) -> tuple[float, float]:
+    """(wall s, CPU s) of one fresh process running ``case`` with NUMBA_CACHE_DIR=cache."""
+    code = _PROLOGUE.format(root=str(root)) + _CASE[case] + _EPILOGUE
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=str(root), check=True,
+                         capture_output=True, text=True).stdout
+    line = next(ln for ln in out.splitlines() if ln.startswith("RESULT"))
+    _, wall, cpu = line.split()
+    return float(wall), float(cpu)
+
+
+def measure(cases: list[str], repeats: int, root: Path = ROOT) -> dict[str, dict[str, list[float]]]:
+    res: dict[str, dict[str, list[float]]] = {}
+    for case in cases:
+        r: dict[str, list[float]] = {"cold_wall_s": [], "cold_cpu_s": [], "warm_wall_s": [],
+                                     "warm_cpu_s": []}
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory(prefix="kkgym-cold-") as d:
+                w, c = run_case(case, Path(d), root)
+                r["cold_wall_s"].append(w)
+                r["cold_cpu_s"].append(c)
+                w, c = run_case(case, Path(d), root)
+                r["warm_wall_s"].append(w)
+                r["warm_cpu_s"].append(c)
+        res[case] = r
+        print(f"[{case}] {json.dumps(r)}", flush=True)
+    return res
+
+
+def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--only", default="single,vector", help="comma-separated cases")
+    ap.add_argument("--root", type=Path, default=ROOT, help="the checkout whose kkgym is timed")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    res = measure(args.only.split(","), args.repeats, args.root)
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    return res
+
+
+if __name__ == "__main__":
+    main()
