@@ -12,6 +12,7 @@ Parameter vectors are :meth:`kkgym.physics.params.TorusParams.pack` rows, indice
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from typing import Any
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.physics.params import N_PARAMS, P
-from kkgym.physics.state import N_STATE, S
+from kkgym.physics.state import N_STATE, S, axis_cosine, rotation
 
 Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
 ParamVec = tuple[float, ...]  # N_PARAMS floats, indices P
@@ -134,15 +135,7 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool
     v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
 
     # Rotation matrix body -> world.
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(qw, qx, qy, qz)
 
     gamma = p[_GAMMA]
     g = p[_G]
@@ -205,10 +198,7 @@ def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
 
 @_jit_inline
 def _clearance(y: Vec, p: Params) -> float:
-    qx = y[7]
-    qy = y[8]
-    n2 = y[6] * y[6] + qx * qx + qy * qy + y[9] * y[9]
-    c = abs(1.0 - 2.0 * (qx * qx + qy * qy) / n2)
+    c = axis_cosine(y[6], y[7], y[8], y[9])
     s2 = 1.0 - c * c
     s = math.sqrt(s2) if s2 > 0.0 else 0.0
     return y[12] - p[_R] * s - p[_r]
@@ -270,12 +260,19 @@ def _finite(y: Vec) -> bool:
 # ----- the batch buffer ----------------------------------------------------------------------------
 # One float64 array (N, B_WIDTH) carries everything a step reads and writes, because each array
 # argument costs ~0.15 us to pass from Python and the single env's whole step budget is ~2 us.
-B_Y = 0  # state, 13 columns (kkgym.physics.state.S)
-B_T = N_STATE  # time since release, s
-B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 columns, N m
-B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
-B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
-B_WIDTH = B_P + N_PARAMS
+class B(enum.IntEnum):
+    """Columns of the batch buffer."""
+
+    Y = 0  # state, 13 columns (kkgym.physics.state.S)
+    T = N_STATE  # time since release, s
+    U = T + 1  # body torque held over the step (control + disturbance), 3 columns, N m
+    STATUS = U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
+    P = STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
+
+
+B_WIDTH = B.P + N_PARAMS
+# The column names the physics package exports.
+B_Y, B_T, B_U, B_STATUS, B_P = B.Y, B.T, B.U, B.STATUS, B.P
 if N_PARAMS != 17:  # load_params below spells out each column
     raise ImportError(f"kernel.load_params is written for 17 parameters, the layout has {N_PARAMS}")
 
@@ -300,6 +297,14 @@ def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
 def row_clearance(b: NDArray[np.float64], i: int) -> float:
     """:func:`clearance` of row i of a batch buffer, m."""
     return _clearance(_load_row(b, i), load_params(b, i))
+
+
+@_jit_rows
+def _rk4_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
+    """:func:`_rk4` as a function call: :func:`advance_row`'s three uses share one compiled copy
+    (inlined at each, the scalar path took twice as long to compile, ~16 s more of a first step's
+    CPU, and ran no faster; the block path keeps it inlined, where the lanes are vectorised)."""
+    return _rk4(t, y, p, u0, u1, u2, h)
 
 
 @_jit_rows
@@ -332,7 +337,7 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
             tw = t
             redo = False
             for _i in range(k):
-                wn = _rk4(tw, w, p, u0, u1, u2, hk)
+                wn = _rk4_call(tw, w, p, u0, u1, u2, hk)
                 if _subdivision(wn, rc, hk) > 1:
                     redo = True
                     break
@@ -358,7 +363,7 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
                             mid = 0.5 * (lo + hi)
                             if mid <= lo or mid >= hi:
                                 break
-                        g = _clearance(_rk4(tw, w, p, u0, u1, u2, mid), p)
+                        g = _clearance(_rk4_call(tw, w, p, u0, u1, u2, mid), p)
                         if g <= 0.0:
                             hi = mid
                             ghi = g
@@ -371,7 +376,7 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
                             if side > 0:
                                 ghi *= 0.5
                             side = 1
-                    w = _rk4(tw, w, p, u0, u1, u2, hi)
+                    w = _rk4_call(tw, w, p, u0, u1, u2, hi)
                     tw += hi
                     status = LANDED
                     break

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import enum
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from kkgym._jit import _jit_inline
 
 
 class S(enum.IntEnum):
@@ -74,28 +77,42 @@ def quat_from_tilt(tilt: float, azimuth: float = 0.0, spin_angle: float = 0.0) -
     return quat_mul(quat_mul(qz, qy), qs)
 
 
+def rotation_rows(qw: Any, qx: Any, qy: Any, qz: Any) -> tuple[Any, ...]:
+    """The entries of R(q), body -> world, row by row (r00, r01, r02, r10, ..., r22), for a unit
+    quaternion. Plain arithmetic on floats or arrays: the one copy of these formulas, shared by the
+    numpy helpers here and, compiled (:data:`rotation`), by the kernel and the environments."""
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy),
+    )
+
+
+def axis_cos(qw: Any, qx: Any, qy: Any, qz: Any) -> Any:
+    """|e3 . z| = |R_33| of q / |q|, q of any length: the cosine of the tilt (either face down).
+    Plain arithmetic on floats or arrays, compiled as :data:`axis_cosine`."""
+    n2 = qw * qw + qx * qx + qy * qy + qz * qz
+    return abs(1.0 - 2.0 * (qx * qx + qy * qy) / n2)
+
+
+#: :func:`rotation_rows` and :func:`axis_cos` for compiled code (inlined where they are called).
+rotation = _jit_inline(rotation_rows)
+axis_cosine = _jit_inline(axis_cos)
+
+
 def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix R(q), body -> world, shape (..., 3, 3); q need not be normalised."""
     qa: NDArray[np.float64] = np.asarray(q, dtype=np.float64)
     qa = qa / np.linalg.norm(qa, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(qa, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
-    )
+    r = rotation_rows(*np.moveaxis(qa, -1, 0))
+    return np.stack([np.stack(r[0:3], axis=-1), np.stack(r[3:6], axis=-1),
+                     np.stack(r[6:9], axis=-1)], axis=-2)
 
 
 def tilt_of(q: ArrayLike) -> NDArray[np.float64] | float:
     """Tilt theta in [0, pi/2] rad: angle between e3 and the vertical, either face (cos = |e3 . z|)."""
     qa: NDArray[np.float64] = np.asarray(q, dtype=np.float64)
-    w, x, y, z = np.moveaxis(qa, -1, 0)
-    n2 = w * w + x * x + y * y + z * z
-    c = np.abs(1.0 - 2.0 * (x * x + y * y) / n2)
-    out = np.arccos(np.clip(c, 0.0, 1.0))
+    out = np.arccos(np.clip(axis_cos(*np.moveaxis(qa, -1, 0)), 0.0, 1.0))
     return float(out) if out.ndim == 0 else out
 
 
