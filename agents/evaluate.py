@@ -43,6 +43,7 @@ from agents.common import (
     make_gym_vector_env,
     read_json,
 )
+from kkgym.envs.tasks import Task
 
 #: Normal quantile of a two-sided 95 % interval.
 Z95 = 1.959963984540054
@@ -54,17 +55,13 @@ README_EPISODES = 200
 README_SEED = 10_000
 README_START = "<!-- eval-table:start -->"
 README_END = "<!-- eval-table:end -->"
-#: Heuristics shown beside the trained policies, per task (Task value -> heuristic specs).
-#: The regime tasks' open-loop programs are the ones docs/regimes.md's spot checks found to give
-#: each regime on the bare torus (1 % T_g at 0.5 Hz about axis 1: zigzag; 0.5 % T_g turning in the
-#: world frame at 0.1 Hz: helical; Lorenz-driven at 0.05 % T_g); actions are fractions of 1 % T_g.
-#: The closed-loop inducers (zigzag_tilt, swing, chaotic_tilt) steer the tilt in the world frame.
-TASK_HEURISTICS: dict[str, tuple[str, ...]] = {
-    "land_flat": ("zero", "random", "pd"),
-    "zigzag": ("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5", "zigzag_tilt", "swing"),
-    "helical": ("zero", "random", "rotating:amplitude=0.5,frequency_hz=0.1,frame=world"),
-    "chaotic": ("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt"),
-}
+#: Heuristics shown beside the trained policies, per task (task name -> heuristic specs), as each
+#: task declares them (kkgym.envs.tasks). The regime tasks' open-loop programs are the ones
+#: docs/regimes.md's spot checks found to give each regime on the bare torus (1 % T_g at 0.5 Hz
+#: about axis 1: zigzag; 0.5 % T_g turning in the world frame at 0.1 Hz: helical; Lorenz-driven at
+#: 0.05 % T_g); actions are fractions of 1 % T_g. The closed-loop inducers (zigzag_tilt, swing,
+#: chaotic_tilt) steer the tilt in the world frame.
+TASK_HEURISTICS: dict[str, tuple[str, ...]] = {t.name: t.heuristics for t in Task}
 
 
 # ----- episodes ----------------------------------------------------------------------------------
@@ -118,7 +115,6 @@ def run_episodes(
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     n = int(min(episodes, batch or MAX_BATCH))
-    target = target_regime(env_id, env_kwargs)
     venv: Any = make_gym_vector_env(env_id, n, env_kwargs)
     try:
         obs, _ = venv.reset(seed=[seed + k for k in range(n)])
@@ -148,7 +144,9 @@ def run_episodes(
                 k = int(row_ep[i])
                 landed = _info_at(infos, "landed", i)
                 regime = _info_at(infos, "regime", i) or None
-                ok = regime == target if target else bool(_info_at(infos, "success", i) or False)
+                # The task's own success (kkgym's envs report it as is_success, SB3's name).
+                ok = bool(_info_at(infos, "is_success" if "is_success" in infos else "success", i)
+                          or False)
                 out.append(Episode(
                     index=k, seed=seed + k, success=ok,
                     landed=bool(term[i]) if landed is None else bool(landed),

@@ -3,7 +3,8 @@
 stable-baselines3 does not take Gymnasium vector envs; this adapter gives it one: the whole batch is
 stepped by one compiled call, and SB3's conventions are kept (auto-reset in the same step, the last
 observation of an ended episode in ``infos[i]["terminal_observation"]``, ``TimeLimit.truncated``,
-``is_success``: landed flat on the land-flat task, the task's regime on a regime task). Needs the
+``is_success``: the task's own success, landed flat on the land-flat task, the task's regime on a
+regime task). Needs the
 ``train`` extra (``pip install "kkgym[train]"``).
 """
 
@@ -30,8 +31,9 @@ except ImportError as err:  # pragma: no cover - exercised only without the extr
 
 from kkgym.envs.vector import FallingTorusVectorEnv
 
-_END_KEYS = ("success", "tilt_at_landing_deg", "landing_speed", "fall_time", "numerical_error",
-             "regime", "landed")
+#: The end-of-episode infos passed on (``is_success``: the task's own success, which SB3 reads).
+_END_KEYS = ("success", "is_success", "tilt_at_landing_deg", "landing_speed", "fall_time",
+             "numerical_error", "regime", "landed")
 
 
 class FallingTorusSB3VecEnv(VecEnv):
@@ -48,7 +50,6 @@ class FallingTorusSB3VecEnv(VecEnv):
         )
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: NDArray[np.float32] | None = None
-        self._task = str(getattr(self.venv.config.task, "value", self.venv.config.task))
         self.render_mode = None
         self.env_kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
 
@@ -80,12 +81,6 @@ class FallingTorusSB3VecEnv(VecEnv):
                     if k in infos and infos["_" + k][i]:
                         v = infos[k][i]
                         d[k] = v.item() if isinstance(v, np.generic) else v
-                if d.get("regime"):
-                    # regime tasks: success is the classifier naming the task's regime (their
-                    # "success" is the land-flat one, always False, so training logs read 0 %)
-                    d["is_success"] = d["regime"] == self._task
-                elif "success" in d:
-                    d["is_success"] = d["success"]
         return obs, rewards.astype(np.float32), dones, out
 
     def close(self) -> None:

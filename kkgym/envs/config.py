@@ -7,7 +7,6 @@ from the dataclass, a bad value a ``ValueError`` naming the argument, its value 
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,27 +14,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kkgym.envs.layout import N_OBS
+from kkgym.envs.noise import NOISE_CLIP
+from kkgym.envs.tasks import TaskSpec, as_task
 from kkgym.physics.params import TorusParams, preset
 
 Range = tuple[float, float]
 
-
-class Task(enum.Enum):
-    """What the agent is rewarded for."""
-
-    LAND_FLAT = "land_flat"
-    ZIGZAG = "zigzag"
-    HELICAL = "helical"
-    CHAOTIC = "chaotic"
-
-
 #: Observation scales (observation = quantity / scale): documented in the env docstring.
 V_SCALE = 0.25  # m/s, about the settling speed of the default torus plus margin
 W_SCALE = 5.0  # rad/s
-OBS_DIM = 13
-#: Disturbance and observation noise are Gaussian truncated at this many standard deviations, so the
-#: observation bounds hold for every reachable state.
-NOISE_CLIP = 4.0
 
 
 def _num(name: str, value: Any) -> float:
@@ -93,7 +81,7 @@ class EnvConfig:
     """
 
     params: TorusParams | str = "default"
-    task: Task | str = Task.LAND_FLAT
+    task: TaskSpec | str = "land_flat"
     control_dt: float = 0.025
     substeps: int = 3
     release_height: float = 1.0
@@ -120,14 +108,9 @@ class EnvConfig:
         elif not isinstance(p, TorusParams):
             raise ValueError(f"params must be a TorusParams or a preset name, got {p!r}")
         object.__setattr__(self, "_nominal", p)
-        if isinstance(self.task, str):
-            try:
-                object.__setattr__(self, "task", Task(self.task))
-            except ValueError:
-                valid = ", ".join(repr(t.value) for t in Task)
-                raise ValueError(f"task must be one of {valid}, got {self.task!r}") from None
-        elif not isinstance(self.task, Task):
+        if not isinstance(self.task, (str, TaskSpec)):
             raise ValueError(f"task must be a Task or its name, got {self.task!r}")
+        object.__setattr__(self, "task", as_task(self.task))  # ValueError naming the valid ones
         _positive("control_dt", self.control_dt)
         if (
             isinstance(self.substeps, bool)
@@ -180,6 +163,11 @@ class EnvConfig:
                 )
 
     # ----- derived ----------------------------------------------------------------------------
+    @property
+    def spec(self) -> TaskSpec:
+        """The task (``task`` after validation, always a TaskSpec)."""
+        return self.task  # type: ignore[return-value]
+
     @property
     def nominal(self) -> TorusParams:
         """The torus before domain randomization."""
@@ -261,7 +249,7 @@ class EnvConfig:
             w_max = max(w_max, math.sqrt(ratio) * w0 + alpha * t)
         noise = NOISE_CLIP * self.obs_noise
         z_max = (self.release_height + v_max * t) / self.release_height
-        hi = np.empty(OBS_DIM, dtype=np.float64)
+        hi = np.empty(N_OBS, dtype=np.float64)
         hi[0:3] = v_max / V_SCALE
         hi[3:6] = w_max / W_SCALE
         hi[6:12] = 1.0

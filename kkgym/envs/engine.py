@@ -1,14 +1,14 @@
 """The batch engine behind both environments: arrays, resets, one compiled call per step.
 
-:class:`Engine` owns a batch of N episodes: the physics buffer, the per-row configuration, the
-counter-based generator keys, the observation, reward-term and diagnostic arrays. The single env is an
-Engine of one row; the vector env an Engine of N. Initial conditions are drawn in Python, per row,
-from the generator the caller passes (the single env's ``np_random``, or row i's generator).
+:class:`Engine` owns a batch of N episodes: the records the compiled code reads and writes
+(kkgym.envs.records), made once. The single env is an Engine of one row; the vector env an Engine of
+N. An episode's draws come from the generator the caller passes (the single env's ``np_random``, or
+row i's generator), in Python or, for the vector env's autoresets, in the compiled step
+(kkgym.envs.draws).
 """
 
 from __future__ import annotations
 
-import ctypes
 import math
 import time
 from collections.abc import Mapping
@@ -17,18 +17,29 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym.envs import core as C
-from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Task, real_in
+from kkgym.envs import batch as C
+from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, real_in
+from kkgym.envs.draws import compiled_state
+from kkgym.envs.layout import (
+    N_CFG,
+    N_DIAG,
+    N_DRAWS,
+    N_FLAGS,
+    N_LIMITS,
+    N_OBS,
+    N_OVERRIDE,
+    N_RNG,
+    Cfg,
+    Draw,
+    Info,
+    Limit,
+    Override,
+)
+from kkgym.envs.records import Batch, Starts
 from kkgym.envs.rewards import RewardWeights
+from kkgym.envs.threads import _AutoParallel
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
-
-TASK_IDS = {
-    Task.LAND_FLAT: C.TASK_LAND_FLAT,
-    Task.ZIGZAG: C.TASK_ZIGZAG,
-    Task.HELICAL: C.TASK_HELICAL,
-    Task.CHAOTIC: C.TASK_CHAOTIC,
-}
 
 #: Keys ``reset(options=...)`` accepts, with their units.
 RESET_OPTIONS = {
@@ -41,28 +52,36 @@ RESET_OPTIONS = {
     "params": "a TorusParams for this episode (replaces the randomized draw)",
 }
 
+_U_PARAMS = slice(Draw.PARAMS, Draw.PARAMS + 3)
 
-def config_vector(config: EnvConfig, weights: RewardWeights) -> NDArray[np.float64]:
-    """The per-row float64 configuration read by :mod:`kkgym.envs.core`."""
-    c = np.zeros(C.N_CFG)
-    c[C.C_MAX_TORQUE] = config.torque_bound
-    c[C.C_OU_DECAY] = math.exp(-config.control_dt / config.disturbance_tau)
-    c[C.C_OU_SIGMA] = config.disturbance * config.torque_bound
-    c[C.C_NOISE] = config.obs_noise
-    c[C.C_V_SCALE] = V_SCALE
-    c[C.C_W_SCALE] = W_SCALE
-    c[C.C_Z_SCALE] = config.release_height
-    c[C.C_H] = config.h
-    c[C.C_NSUB] = config.substeps
-    c[C.C_DT] = config.control_dt
-    c[C.C_TASK] = TASK_IDS[config.task]  # type: ignore[index]
-    c[C.C_W_TILT] = weights.tilt
-    c[C.C_W_RATE] = weights.rate
-    c[C.C_W_EFFORT] = weights.effort
-    c[C.C_BONUS] = weights.landing_bonus
-    c[C.C_SUCCESS_TILT] = math.radians(config.success_tilt_deg)
-    c[C.C_W_LATERAL] = weights.lateral
+
+def config_vector(config: EnvConfig, max_steps: int | None) -> NDArray[np.float64]:
+    """The per-row settings (kkgym.envs.layout.Cfg) that follow from the configuration. The torque
+    bound and the disturbance's std depend on the episode's torus: each start sets them."""
+    c = np.zeros(N_CFG)
+    c[Cfg.OU_DECAY] = math.exp(-config.control_dt / config.disturbance_tau)
+    c[Cfg.NOISE] = config.obs_noise
+    c[Cfg.V_SCALE] = V_SCALE
+    c[Cfg.W_SCALE] = W_SCALE
+    c[Cfg.Z_SCALE] = config.release_height
+    c[Cfg.H] = config.h
+    c[Cfg.NSUB] = config.substeps
+    c[Cfg.DT] = config.control_dt
+    c[Cfg.SUCCESS_TILT] = math.radians(config.success_tilt_deg)
+    c[Cfg.MAX_TIME] = config.max_episode_time
+    c[Cfg.MAX_STEPS] = -1 if max_steps is None else max_steps
     return c
+
+
+def limits(config: EnvConfig) -> NDArray[np.float64]:
+    """The start limits (kkgym.envs.layout.Limit) of the configuration."""
+    lim = np.zeros(N_LIMITS)
+    lim[Limit.MAX_TILT] = math.radians(config.max_tilt_deg)
+    lim[Limit.MAX_OMEGA] = config.max_omega
+    lim[Limit.MAX_SPIN] = config.max_spin
+    lim[Limit.HEIGHT] = config.release_height
+    lim[Limit.DISTURBANCE] = config.disturbance
+    return lim
 
 
 def _option(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
@@ -84,74 +103,6 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-_capsule_pointer = ctypes.pythonapi.PyCapsule_GetPointer
-_capsule_pointer.restype = ctypes.c_void_p
-_capsule_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
-
-#: An episode's draws: ten uniforms, three for the torus, six for the initial state, and one
-#: scaled to the 53-bit key of the in-step generator (the layout kkgym.envs.core reads).
-_DRAWS = C.N_DRAWS
-_U_PARAMS = slice(C.U_PARAMS, C.U_PARAMS + 3)
-_U_STATE = slice(C.U_STATE, C.U_STATE + 6)
-_U_KEY = C.U_KEY
-_KEY_SCALE = C.KEY_SCALE
-
-
-class _AutoParallel:
-    """Chooses between the serial and the threaded batch step by timing both.
-
-    Threads pay only on idle cores: when other processes keep the cores busy, a threaded step
-    waits for the slowest thread's time slice (measured on this project's 2-core machine: 7 ms
-    instead of 0.4 ms at 1024 envs). Both paths give the same numbers, so choosing by measurement
-    changes speed only, never results. Below MIN_ROWS rows the serial step is used; otherwise each
-    path is timed over PROBE steps, the faster is used, and both are timed again after 64, 256 and
-    1024 steps, then every REPROBE steps: the load on a machine changes, and on a virtual machine
-    an idle core can take milliseconds to wake for many steps (seen here: the threaded step at 8 ms
-    for its first 30 steps, then 0.4 ms), so a first timing alone can pick the wrong path.
-    """
-
-    MIN_ROWS = 64
-    PROBE = 8
-    FIRST_REPROBE = 64
-    REPROBE = 2000
-
-    def __init__(self, n: int) -> None:
-        self.enabled = n >= self.MIN_ROWS and (numba_threads() > 1)
-        self.best: dict[bool, float] = {}
-        self.samples: dict[bool, list[float]] = {False: [], True: []}
-        self.current = False
-        self.count = 0
-        self.next_probe = self.FIRST_REPROBE  # the step count of the next re-timing
-
-    def choose(self) -> bool:
-        if not self.enabled:
-            return False
-        self.count += 1
-        for mode in (True, False):  # probe each path until it has PROBE samples
-            if len(self.samples[mode]) < self.PROBE:
-                return mode
-        if self.count >= self.next_probe:  # time both again
-            self.next_probe = self.count + min(3 * self.count, self.REPROBE)
-            self.samples = {False: [], True: []}
-            self.best = {}
-            return True
-        return self.current
-
-    @property
-    def probing(self) -> bool:
-        """Whether a path still lacks its PROBE timings (the steps to time)."""
-        return self.enabled and len(self.best) < 2
-
-    def record(self, mode: bool, seconds: float) -> None:
-        s = self.samples[mode]
-        if len(s) < self.PROBE:
-            s.append(seconds)
-            if len(s) == self.PROBE:
-                self.best[mode] = sorted(s)[self.PROBE // 2]  # the median: robust to a hiccup
-                if len(self.best) == 2:
-                    self.current = self.best[True] < self.best[False]
-
-
 def numba_threads() -> int:
     import numba
 
@@ -159,69 +110,100 @@ def numba_threads() -> int:
 
 
 class Engine:
-    """N episodes stepped together. All arrays are owned here and updated in place."""
+    """N episodes stepped together. All arrays are owned here and updated in place.
 
-    def __init__(self, config: EnvConfig, n: int, weights: RewardWeights | None = None) -> None:
+    Args:
+        config: the environment's configuration (its task included).
+        n: the number of rows.
+        weights: the reward terms' weights (default: the task's).
+        max_steps: the step limit (max_episode_steps), None for none.
+    """
+
+    def __init__(self, config: EnvConfig, n: int, weights: RewardWeights | None = None,
+                 max_steps: int | None = None) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {n!r}")
         self.config = config
-        self.weights = weights if weights is not None else RewardWeights.for_task(config.task)  # type: ignore[arg-type]
-        self.n = int(n)
-        self.buf = K.new_buffer(self.n)
-        self.cfg = np.tile(config_vector(config, self.weights), (self.n, 1))
-        self.rng = np.zeros((self.n, 2), dtype=np.uint64)
-        self.work = np.zeros((self.n, C.N_WORK))
-        self.obs = np.zeros((self.n, C.OBS_DIM), dtype=np.float32)
-        self.terms = np.zeros((self.n, C.N_TERMS))
-        self.diag = np.zeros((self.n, C.N_DIAG))
-        self.steps = np.zeros(self.n, dtype=np.int64)
-        self.params: list[TorusParams] = [config.nominal] * self.n
+        self.task = task = config.spec
+        self.weights = weights if weights is not None else RewardWeights.for_task(task)
+        if self.weights.task is not task:
+            raise ValueError(f"weights are for task {self.weights.task.name!r}, the config's task "
+                             f"is {task.name!r}")
+        self.n = n = int(n)
+        self.n_terms = len(task.step_terms)
+        self.params: list[TorusParams] = [config.nominal] * n
         self._nominal_packed = config.nominal.pack()
         self._nominal_bound = config.torque_bound_for(config.nominal)
-        self._lim = self._limits()
         self._randomized = config.randomized
-        # Scratch and constant inputs of the autoreset's compiled start (one row per env).
-        self._draws = np.empty((self.n, _DRAWS))
-        self._is_flat = config.task is Task.LAND_FLAT
-        # The compiled draws of the autoreset: per row, the addresses of its generator's
-        # next_double and state, and the generator they belong to (see _point_at).
-        self._gen_ptrs = np.zeros((self.n, 2), dtype=np.int64)
-        self._ptr_owner: list[np.random.Generator | None] = [None] * self.n
-        self._no_ptrs = np.zeros((0, 2), dtype=np.int64)
-        self._packed = np.empty((self.n, self._nominal_packed.shape[0]))
-        self._bounds = np.empty(self.n)
-        self._no_override = np.full((self.n, C.N_OVERRIDE), np.nan)
-        self._nominal_rows = np.tile(self._nominal_packed, (self.n, 1))
-        self._nominal_bounds = np.full(self.n, self._nominal_bound)
+        self.batch = Batch(
+            b=K.new_buffer(n),
+            cfg=np.tile(config_vector(config, max_steps), (n, 1)),
+            rng=np.zeros((n, N_RNG), dtype=np.uint64),
+            ou=np.zeros((n, 3)),
+            work=np.zeros((n, task.work)),
+            obs=np.zeros((n, N_OBS), dtype=np.float32),
+            terms=np.zeros((n, self.n_terms)),
+            diag=np.zeros((n, N_DIAG)),
+            steps=np.zeros(n, dtype=np.int64),
+            weights=self.weights.step_vector(),
+            ws=np.zeros(((n + K.LANES - 1) // K.LANES, K.WORKSPACE)),
+        )
+        self.starts = Starts(
+            rows=np.zeros(n, dtype=np.int64),
+            draws=np.zeros((n, N_DRAWS)),
+            over=np.full((n, N_OVERRIDE), np.nan),
+            packed=np.tile(self._nominal_packed, (n, 1)),
+            bound=np.full(n, self._nominal_bound),
+            lim=limits(config),
+            states=np.zeros(n, dtype=np.uint64),
+        )
+        # The arrays by name (the same objects as in the records).
+        self.buf = self.batch.b
+        self.cfg = self.batch.cfg
+        self.rng = self.batch.rng
+        self.ou = self.batch.ou
+        self.work = self.batch.work
+        self.obs = self.batch.obs
+        self.terms = self.batch.terms
+        self.diag = self.batch.diag
+        self.steps = self.batch.steps
+        # The generator each row's compiled draws read (kkgym.envs.draws), kept alive here.
+        self._state_owner: list[np.random.Generator | None] = [None] * n
+        self._no_override = np.full((1, N_OVERRIDE), np.nan)
         #: True / False: always / never share the rows among numba's threads; None: decide by
-        #: measuring (see :meth:`step`).
+        #: measuring (see :meth:`step_vector`).
         self.parallel: bool | None = None
-        self._auto = _AutoParallel(self.n)
-        self._step_serial = C.FastCall("step_batch")
-        self._start_one = C.FastCall("start_rows")
-        self._start_many = C.FastCall("start_from_draws")
-        self._vector_step = C.FastCall("vector_step")
-        self._finite = C.FastCall("actions_finite")
+        self._auto = _AutoParallel(n)
+        self._bind()
+
+    def _bind(self) -> None:
+        self._step_scalar = C.Bound(C.step_scalar)
+        self._vector_step = C.Bound(C.vector_step)
+        self._start_rows = C.Bound(C.start_rows)
+        self._outcomes = C.Bound(C.outcomes)
+        self._finite = C.Bound(C.actions_finite)
+
+    def set_step_limit(self, max_steps: int | None) -> None:
+        """The step limit (max_episode_steps) the episode-end rule applies; None for none."""
+        self.cfg[:, Cfg.MAX_STEPS] = -1 if max_steps is None else max_steps
+
+    # ----- the outcome of a step ----------------------------------------------------------------
+    def outcome_arrays(self) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+        """Fresh arrays for a step's outcome (returned to the caller, so never reused): flags
+        (kkgym.envs.layout.Flag), rewards and the info block (kkgym.envs.layout.Info)."""
+        n = self.n
+        # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
+        # stall on 4K aliasing, 5 times slower here.
+        flags = np.empty((N_FLAGS, n + 64), dtype=bool)[:, :n]
+        return flags, np.empty(n), np.empty((Info.TERMS + self.n_terms, n + 8))[:, :n]
+
+    def outcomes(self, restart: NDArray[np.bool_], flags: NDArray[np.bool_],
+                 rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
+        """Every row's outcome as it stands (rows in ``restart`` just started); returns how many
+        ended."""
+        return int(self._outcomes(self.batch, restart, flags, rewards, info))
 
     # ----- reset --------------------------------------------------------------------------------
-    def _limits(self) -> NDArray[np.float64]:
-        c = self.config
-        lim = np.zeros(C.N_LIMITS)
-        lim[C.L_MAX_TILT] = math.radians(c.max_tilt_deg)
-        lim[C.L_MAX_OMEGA] = c.max_omega
-        lim[C.L_MAX_SPIN] = c.max_spin
-        lim[C.L_HEIGHT] = c.release_height
-        lim[C.L_DISTURBANCE] = c.disturbance
-        return lim
-
-    def _draw(self, gen: np.random.Generator) -> tuple[TorusParams, NDArray[np.float64], int]:
-        """One episode's draws, ten uniforms in one call whatever the options (so an option changes
-        only itself): three for the torus, six for the initial state, one for the 53-bit key of the
-        in-step generator."""
-        v = gen.random(_DRAWS)
-        return (self.config.params_from_uniforms(v[_U_PARAMS]), v[_U_STATE],
-                int(v[_U_KEY] * _KEY_SCALE))
-
     def reset_row(self, i: int, gen: np.random.Generator,
                   options: Mapping[str, Any] | None = None) -> None:
         """Draw row i's torus and initial state from ``gen`` (overridden by ``options``), start it.
@@ -236,110 +218,101 @@ class Engine:
             raise ValueError(
                 f"unknown reset option(s) {sorted(unknown)}; valid options: {sorted(RESET_OPTIONS)}"
             )
-        params, u, key = self._draw(gen)
+        st = self.starts
+        v = st.draws[0]
+        gen.random(out=v)  # all N_DRAWS, whatever the options, before they are checked
+        params = cfgn.params_from_uniforms(v[_U_PARAMS])
         if "params" in opts:
             params = opts["params"]
             if not isinstance(params, TorusParams):
                 raise ValueError(f"options['params'] must be a TorusParams, got {params!r}")
             cfgn.check_episode_params(params)
-        over = np.full((1, C.N_OVERRIDE), np.nan)
+        over = self._no_override[0].copy()
         if "tilt_deg" in opts:
-            over[0, C.O_TILT] = math.radians(_option("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
+            over[Override.TILT] = math.radians(_option("tilt_deg", opts["tilt_deg"], 0.0, 90.0))
         if "azimuth_deg" in opts:
-            over[0, C.O_AZIMUTH] = math.radians(_option("azimuth_deg", opts["azimuth_deg"]))
+            over[Override.AZIMUTH] = math.radians(_option("azimuth_deg", opts["azimuth_deg"]))
         if "spin_angle_deg" in opts:
-            over[0, C.O_SPIN_ANGLE] = math.radians(_option("spin_angle_deg", opts["spin_angle_deg"]))
+            over[Override.SPIN_ANGLE] = math.radians(
+                _option("spin_angle_deg", opts["spin_angle_deg"]))
         if "omega" in opts:
-            over[0, C.O_OMEGA:C.O_OMEGA + 3] = _vec3("omega", opts["omega"], cfgn.omega0_bound,
-                                                     "max_omega/max_spin")
+            over[Override.OMEGA:Override.OMEGA + 3] = _vec3(
+                "omega", opts["omega"], cfgn.omega0_bound, "max_omega/max_spin")
         if "velocity" in opts:
-            over[0, C.O_VELOCITY:C.O_VELOCITY + 3] = _vec3(
+            over[Override.VELOCITY:Override.VELOCITY + 3] = _vec3(
                 "velocity", opts["velocity"], V0_BOUND, "the observation bounds")
         if "height" in opts:
-            over[0, C.O_HEIGHT] = _option("height", opts["height"], 0.0, cfgn.release_height)
-        packed = self._nominal_packed if params is cfgn.nominal else params.pack()
-        bad = int(self._start_one(  # type: ignore[call-overload]
-            np.array([i], dtype=np.int64), u.reshape(1, 6), np.array([key], dtype=np.uint64), over,
-            packed[None, :], np.array([cfgn.torque_bound_for(params)]), self._lim, self.buf,
-            self.cfg, self.rng, self.work, self.obs, self.terms, self.diag, self.steps))
+            over[Override.HEIGHT] = _option("height", opts["height"], 0.0, cfgn.release_height)
+        st.rows[0] = i
+        st.over[0] = over
+        st.packed[0] = self._nominal_packed if params is cfgn.nominal else params.pack()
+        st.bound[0] = cfgn.torque_bound_for(params)
+        try:
+            bad = int(self._start_rows(self.task, self.batch, st, 1))
+        finally:
+            st.over[0] = np.nan
+            st.packed[0] = self._nominal_packed  # the nominal torus for the compiled restarts
+            st.bound[0] = self._nominal_bound
         if bad >= 0:
-            tilt = math.radians(cfgn.max_tilt_deg) * u[0] if math.isnan(over[0, C.O_TILT]) \
-                else over[0, C.O_TILT]
-            height = cfgn.release_height if math.isnan(over[0, C.O_HEIGHT]) else over[0, C.O_HEIGHT]
+            tilt = math.radians(cfgn.max_tilt_deg) * v[Draw.STATE] if math.isnan(over[Override.TILT]) \
+                else over[Override.TILT]
+            height = cfgn.release_height if math.isnan(over[Override.HEIGHT]) \
+                else over[Override.HEIGHT]
             raise ValueError(
                 f"the torus must start above the bottom: height {height!r} m with tilt "
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
         self.params[i] = params
 
-    def _restart_inputs(self, rows: NDArray[np.int64], gens: list[np.random.Generator]) -> tuple[
-        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[TorusParams] | None
-    ]:
-        """Draws for new episodes, without options, in the listed rows, each from its own generator
-        gens[i] exactly as :meth:`reset_row` draws them: the (m, N_DRAWS) uniforms, the packed tori,
-        the torque bounds, and the tori (None: the nominal one for every row)."""
-        m = len(rows)
-        v = self._draws[:m]
-        for k, i in enumerate(rows.tolist()):
-            gens[i].random(out=v[k])  # as _draw, without an allocation
+    def _draw_in_python(self, m: int, gens: list[np.random.Generator]) -> list[TorusParams] | None:
+        """The draws of the restarts st.rows[:m], each from its own generator gens[i], as
+        :meth:`reset_row` draws them; with domain randomization their tori too. Returns the tori
+        (None: the nominal one for every row)."""
+        st = self.starts
+        v = st.draws
+        for k, i in enumerate(st.rows[:m].tolist()):
+            gens[i].random(out=v[k])
         if not self._randomized:
-            return v, self._nominal_rows[:m], self._nominal_bounds[:m], None
+            return None
         cfgn = self.config
         params = [cfgn.params_from_uniforms(v[k, _U_PARAMS]) for k in range(m)]
-        packed = self._packed[:m]
-        bound = self._bounds[:m]
         for k, pk in enumerate(params):
-            packed[k] = pk.pack()
-            bound[k] = cfgn.torque_bound_for(pk)
-        return v, packed, bound, params
+            st.packed[k] = pk.pack()
+            st.bound[k] = cfgn.torque_bound_for(pk)
+        return params
 
-    def _set_params(self, rows: NDArray[np.int64], params: list[TorusParams] | None,
-                    count: int) -> None:
-        """Record the tori of the first ``count`` started rows (see :meth:`_restart_inputs`)."""
+    def _set_params(self, m: int, params: list[TorusParams] | None) -> None:
+        """Record the tori of the first m started rows (see :meth:`_draw_in_python`)."""
+        rows = self.starts.rows[:m].tolist()
         if params is None:
             nominal = self.config.nominal
-            for i in rows[:count].tolist():
+            for i in rows:
                 self.params[i] = nominal
         else:
-            for k in range(count):
-                self.params[int(rows[k])] = params[k]
+            for k, i in enumerate(rows):
+                self.params[i] = params[k]
 
-    def _point_at(self, i: int, gen: np.random.Generator) -> None:
-        """Row i's generator for the compiled draws: the addresses of its BitGenerator's
-        next_double and state, read from its bitgen_t (numpy/random/bitgen.h: state, next_uint64,
-        next_uint32, next_double, next_raw), the struct its ``capsule`` holds (~2 us; the ctypes
-        interface takes ~13 us the first time). The generator itself is kept (in ``_ptr_owner``) so
-        that the addresses stay valid, and compared by identity so that a replaced generator is
-        pointed at anew; a pickled or copied Engine drops them (see __getstate__)."""
-        bitgen = _capsule_pointer(gen.bit_generator.capsule, b"BitGenerator")
-        fields = (ctypes.c_void_p * 5).from_address(bitgen)
-        next_double, state = fields[3], fields[0]
-        if not (bitgen and next_double and state):
-            raise RuntimeError(f"row {i}: the generator's BitGenerator has no next_double/state")
-        self._gen_ptrs[i, 0] = next_double
-        self._gen_ptrs[i, 1] = state
-        self._ptr_owner[i] = gen
+    def _compiled_draws(self, m: int, gens: list[np.random.Generator]) -> bool:
+        """Whether the compiled step can draw the restarts st.rows[:m] itself: each row's
+        generator's state address, where the generator changed since the last time."""
+        st = self.starts
+        owner = self._state_owner
+        ok = True
+        for i in st.rows[:m].tolist():
+            g = gens[i]
+            if g is not owner[i]:
+                st.states[i] = compiled_state(g)
+                owner[i] = g
+            ok = ok and st.states[i] != 0
+        return ok
 
-    def point_at(self, rows: Any, gens: list[np.random.Generator]) -> None:
-        """Point the compiled draws at the generators of the listed rows (done when they are set,
-        so that a step does not; a step still checks, by identity, and points where needed)."""
-        if not self._randomized:
-            for i in rows:
-                self._point_at(int(i), gens[int(i)])
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_ptr_owner"] = [None] * self.n  # addresses are not valid in another process or copy
-        state["_gen_ptrs"] = np.zeros_like(self._gen_ptrs)
-        return state
-
-    def _refused(self, rows: NDArray[np.int64], k: int, draws: NDArray[np.float64],
-                 params: list[TorusParams] | None) -> ValueError:
+    def _refused(self, k: int, params: list[TorusParams] | None) -> ValueError:
         """The error for restart k, whose torus would start touching the bottom."""
-        tilt = math.radians(self.config.max_tilt_deg) * draws[k, C.U_STATE]
+        st = self.starts
+        tilt = math.radians(self.config.max_tilt_deg) * st.draws[k, Draw.STATE]
         torus = self.config.nominal if params is None else params[k]
         return ValueError(
-            f"row {int(rows[k])}: the torus must start above the bottom: height "
+            f"row {int(st.rows[k])}: the torus must start above the bottom: height "
             f"{self.config.release_height!r} m with tilt {math.degrees(tilt):.1f} deg puts the "
             f"lowest point of its torus ({torus!r}) at or below z = 0"
         )
@@ -348,73 +321,76 @@ class Engine:
         """Start new episodes, without options, in the listed rows (each from its own generator
         gens[i]): the SAME_STEP autoreset of the vector env. The same draws and numbers as
         :meth:`reset_row` row by row, in one compiled call."""
-        rows = np.ascontiguousarray(rows, dtype=np.int64)
-        v, packed, bound, params = self._restart_inputs(rows, gens)
-        bad = int(self._start_many(  # type: ignore[call-overload]
-            rows, v, self._no_override, packed, bound, self._lim, self.buf, self.cfg, self.rng,
-            self.work, self.obs, self.terms, self.diag, self.steps))
-        self._set_params(rows, params, len(rows) if bad < 0 else bad)
+        m = len(rows)
+        self.starts.rows[:m] = rows
+        params = self._draw_in_python(m, gens)
+        bad = int(self._start_rows(self.task, self.batch, self.starts, m))
+        self._set_params(m if bad < 0 else bad, params)
         if bad >= 0:
-            raise self._refused(rows, bad, v, params)
+            raise self._refused(bad, params)
 
+    # ----- step ---------------------------------------------------------------------------------
     def step_vector(self, actions: NDArray[np.float32], rows: NDArray[np.int64],
                     gens: list[np.random.Generator], restart: NDArray[np.bool_],
-                    max_steps: int, flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-                    info: NDArray[np.float64], ended_rows: NDArray[np.int64]) -> int:
-        """The vector env's step in one compiled call (:func:`kkgym.envs.core.vector_step`): rows
-        (flagged in ``restart``) start new episodes drawn from their generators instead of being
-        stepped, every other FLYING row is stepped, and the outcome of every row goes into flags
-        (terminated, truncated, numerical, landed, success, done), rewards and the info block.
-        Returns how many rows ended (their indices and numerical-error count in ended_rows, as
-        :func:`kkgym.envs.core.vector_step` writes them). Raises ValueError, changing nothing, if
-        an action is not finite."""
+                    flags: NDArray[np.bool_], rewards: NDArray[np.float64],
+                    info: NDArray[np.float64], ended: NDArray[np.int64]) -> int:
+        """The vector env's step in one compiled call (:func:`kkgym.envs.batch.vector_step`).
+
+        Args:
+            actions: (N, 3) float32 as check_actions gives them.
+            rows: the rows (flagged in ``restart``) that start new episodes, drawn from their
+                generators ``gens[i]``, instead of being stepped.
+            gens: every row's generator.
+            restart: (N,) bool.
+            flags, rewards, info: the outcome of every row (see :meth:`outcome_arrays`).
+            ended: (N + 1,) int64: the rows that ended and their numerical-error count, as
+                vector_step writes them.
+
+        Returns how many rows ended. Raises ValueError, changing nothing, if an action is not
+        finite.
+        """
         m = rows.size
-        if self._randomized:  # the tori are made from the draws in Python
-            if m and not self._finite(actions):  # before the draws, which change the generators
-                raise_nonfinite(actions)
-            v, packed, bound, params = self._restart_inputs(rows, gens)
-            ptrs = self._no_ptrs
-        else:  # drawn in the compiled step (after its finiteness check), ~1.5 us a row less
-            owner = self._ptr_owner
-            for i in rows.tolist():
-                if gens[i] is not owner[i]:
-                    self._point_at(i, gens[i])
-            v, packed, bound, params = self._draws[:m], self._nominal_rows[:m], \
-                self._nominal_bounds[:m], None
-            ptrs = self._gen_ptrs
+        params = None
+        draw = False
+        if m:
+            self.starts.rows[:m] = rows
+            # Drawn in the compiled step (after its finiteness check), ~1.5 us a row less; with
+            # domain randomization the tori are made from the draws in Python.
+            draw = not self._randomized and self._compiled_draws(m, gens)
+            if not draw:
+                if not self._finite(actions):  # before the draws, which change the generators
+                    raise_nonfinite(actions)
+                params = self._draw_in_python(m, gens)
         auto = self._auto
         par = auto.choose() if self.parallel is None else self.parallel
         timed = self.parallel is None and auto.probing  # only probe steps are timed
         t0 = time.perf_counter() if timed else 0.0
-        c = self.config
-        ended = int(self._vector_step(  # type: ignore[call-overload]
-            par, self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag,
-            self.steps, rows, v, self._no_override, packed, bound, self._lim, restart,
-            c.max_episode_time, max_steps, c.success_tilt_deg, self._is_flat, flags, rewards, info,
-            ended_rows, ptrs))
+        count = int(self._vector_step(self.task, self.batch, self.starts, actions, m, draw, par,
+                                      restart, flags, rewards, info, ended))
         if timed:
             auto.record(par, time.perf_counter() - t0)
-        if ended == -1:
+        if count == -1:
             raise_nonfinite(actions)
         if m:
-            self._set_params(rows, params, -2 - ended if ended < -1 else m)
-        if ended < -1:
-            raise self._refused(rows, -2 - ended, v, params)
-        return ended
+            self._set_params(-2 - count if count < -1 else m, params)
+        if count < -1:
+            raise self._refused(-2 - count, params)
+        return count
 
-    # ----- step ---------------------------------------------------------------------------------
-    def step(self, actions: NDArray[np.float32]) -> None:
+    def step(self, actions: NDArray[np.float32], flags: NDArray[Any],
+             rewards: NDArray[np.float64], info: NDArray[np.float64]) -> None:
         """Advance every FLYING row by one control step with the given (N, 3) float32 actions, in
-        one thread: the single env's step (the vector env's is :meth:`step_vector`).
+        one thread, on the kernel's scalar path (the single env's step; the vector env's is
+        :meth:`step_vector`), and write every row's outcome into flags (N_FLAGS, N) (bool, or
+        float64 0/1: the single env reads all three as one float vector), rewards and info.
 
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        if not self._step_serial(
-                self.buf, actions, self.cfg, self.rng, self.work, self.obs, self.terms, self.diag):
+        if not self._step_scalar(self.task, self.batch, self.starts, actions, flags, rewards, info):
             raise_nonfinite(actions)
-        self.steps += 1  # rows not FLYING too; a row is restarted (steps = 0) before it is read
 
+    # ----- accessors ----------------------------------------------------------------------------
     @property
     def status(self) -> NDArray[np.float64]:
         return self.buf[:, K.B_STATUS]
@@ -423,21 +399,30 @@ class Engine:
     def time(self) -> NDArray[np.float64]:
         return self.buf[:, K.B_T]
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        # Addresses are not valid in another process or copy; entry points do not pickle.
+        state["_state_owner"] = [None] * self.n
+        state["starts"] = self.starts._replace(states=np.zeros_like(self.starts.states))
+        return state
+
 
 def raise_nonfinite(actions: Any) -> None:
     raise ValueError(f"action must be finite (NaN and inf are rejected), got {actions!r}")
 
 
 def check_actions(actions: Any, shape: tuple[int, ...]) -> NDArray[np.float32]:
-    """Actions as a C-contiguous float32 array of the given shape (NaN/inf are caught in the step).
+    """Actions as a C-contiguous, aligned, writeable float32 array of the given shape (NaN/inf are
+    caught in the step): exactly the array type the compiled step was compiled for.
 
-    A float32 array of the right shape passes through untouched (the hot path). Anything else is
+    A float32 array of that kind passes through untouched (the hot path). Anything else is
     converted; finite values too large for float32 are clipped to [-1, 1] first, since the step clips
     to that range anyway and float32 would turn them into inf.
     """
-    if (type(actions) is np.ndarray and actions.dtype == np.float32 and actions.shape == shape
-            and actions.flags.c_contiguous):
-        return actions
+    if type(actions) is np.ndarray and actions.dtype == np.float32 and actions.shape == shape:
+        f = actions.flags
+        if f.c_contiguous and f.aligned and f.writeable:
+            return actions
     arr = np.asarray(actions)
     if arr.dtype.kind not in "biuf":  # strings, complex numbers and objects are not torques
         raise ValueError(f"action must be a real numeric array of shape {shape}, got {actions!r}")

@@ -11,12 +11,13 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kkgym.envs import core as C
-from kkgym.envs.config import OBS_DIM, V_SCALE, W_SCALE, EnvConfig, Range, Task
+from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Range
 from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
+from kkgym.envs.layout import N_FLAGS, N_OBS, STEP_INFO_KEYS, Diag, Flag, Info
+from kkgym.envs.tasks import EpisodeEnd, TaskSpec
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
-from kkgym.physics.state import N_STATE
+from kkgym.physics.state import N_STATE, S
 
 ObsType = NDArray[np.float32]
 ActType = NDArray[np.float32]
@@ -131,7 +132,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     def __init__(
         self,
         params: TorusParams | str = "default",
-        task: Task | str = Task.LAND_FLAT,
+        task: TaskSpec | str = "land_flat",
         control_dt: float = 0.025,
         substeps: int = 3,
         release_height: float = 1.0,
@@ -163,11 +164,23 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.control_dt}
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         high = self.config.observation_bounds()
-        self.observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, (N_OBS,), dtype=np.float32)
         self._engine = Engine(self.config, 1)
+        self._task = self.config.spec
+        # The step's outcome, written by the compiled step: the reward, the flags and the info block
+        # of the one row, as float64 (one conversion to Python floats per step).
+        self._out = np.zeros(_OUT + Info.TERMS + self._engine.n_terms)
+        self._out_views = _views(self._out)
+        step_terms = tuple("reward_" + t.name for t in self._task.step_terms)
+        self._step_keys = STEP_INFO_KEYS + step_terms
+        self._end_terms = tuple(("reward_" + t.name, self._engine.weights[t.name])
+                                for t in self._task.end_terms)
+        self._end_zeros = {k: 0.0 for k, _ in self._end_terms}
+        self._reset_terms = dict.fromkeys(step_terms, 0.0)
+        self._step_limit: int | None = None
         self._needs_reset = True
         self._path: list[NDArray[np.float64]] = []
-        self._record = render_mode is not None or self.config.task is not Task.LAND_FLAT
+        self._record = render_mode is not None or self._task.classify
         self._renderer: Any = None
 
     # ----- Gymnasium API ------------------------------------------------------------------------
@@ -175,78 +188,72 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
         super().reset(seed=seed)
-        self._engine.reset_row(0, self.np_random, options)
+        e = self._engine
+        e.reset_row(0, self.np_random, options)
         self._needs_reset = False
-        self._steps = 0
         # gym.make's TimeLimit truncates at the registered step limit; knowing it here lets the env
-        # give the end-of-episode info (and the regime term) on that last step too.
-        self._step_limit = self.spec.max_episode_steps if self.spec is not None else None
-        self._path = [self._engine.buf[0, :N_STATE].copy()] if self._record else []
+        # give the end-of-episode info (and the end-of-episode terms) on that last step too.
+        limit = self.spec.max_episode_steps if self.spec is not None else None
+        if limit != self._step_limit:
+            e.set_step_limit(limit)
+            self._step_limit = limit
+        self._path = [e.buf[0, :N_STATE].copy()] if self._record else []
         if self.render_mode == "human":
             self.render()
-        return self._engine.obs[0].copy(), self._info(False, self._engine.buf[0, K.B_Y + 12].item(), 0.0)
+        d = e.diag[0].tolist()
+        info: dict[str, Any] = {
+            "tilt_deg": math.degrees(d[Diag.TILT]), "height": e.buf[0, S.Z].item(),
+            "clearance": d[Diag.CLEARANCE], "time": 0.0, **self._reset_terms, **self._end_zeros,
+        }
+        return e.obs[0].copy(), info
 
     def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         a = check_actions(action, (3,))
         e = self._engine
-        e.step(a.reshape(1, 3))
-        z, t, _, _, _, status = e.buf[0, K.B_Y + 12:K.B_STATUS + 1].tolist()
-        self._steps += 1
-        terminated = status == K.LANDED
-        numerical = status == K.NUMERICAL_ERROR
-        timeout = t >= self.config.max_episode_time - 1e-9
-        truncated = (numerical or timeout) and not terminated
-        if self._step_limit is not None and self._steps >= self._step_limit:
-            truncated = True  # as the TimeLimit wrapper around this env is about to say
+        e.step(a.reshape(1, 3), *self._out_views)
+        v = self._out.tolist()
+        reward = v[0]
+        terminated = v[_TERMINATED] != 0.0
+        truncated = v[_TRUNCATED] != 0.0
+        info = dict(zip(self._step_keys, v[_STEP_INFO:], strict=True))
+        if self._end_terms:
+            info.update(self._end_zeros)
         if self._record:
             self._path.append(e.buf[0, :N_STATE].copy())
-        done = terminated or truncated
-        info = self._info(done, z, t)
-        reward = e.terms[0, C.R_TOTAL].item()
-        if done and "regime" in info:
-            info["reward_regime"] = e.weights.regime_reward(self.config.task, info["regime"])  # type: ignore[arg-type]
-            reward += info["reward_regime"]
-        if numerical:
-            info["numerical_error"] = True
-        if done:
+        if v[_DONE] != 0.0:
+            reward = self._episode_end(v, info, reward)
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
         return e.obs[0].copy(), reward, terminated, truncated, info
 
-    def _info(self, final: bool, z: float, t_now: float) -> dict[str, Any]:
-        e = self._engine
-        d = e.diag[0].tolist()  # one conversion to Python floats, not one per key
-        t = e.terms[0].tolist()
-        info: dict[str, Any] = {
-            "tilt_deg": math.degrees(d[C.D_TILT]),
-            "height": z,
-            "clearance": d[C.D_CLEARANCE],
-            "time": t_now,
-            "reward_tilt": t[C.R_TILT],
-            "reward_rate": t[C.R_RATE],
-            "reward_effort": t[C.R_EFFORT],
-            "reward_task": t[C.R_TASK],
-            "reward_terminal": t[C.R_TERMINAL],
-            "reward_regime": 0.0,
-        }
-        if final:
-            landed = bool(e.buf[0, K.B_STATUS] == K.LANDED)
-            info["landed"] = landed
-            tilt = math.degrees(d[C.D_TILT])
-            info["success"] = bool(
-                landed and self.config.task is Task.LAND_FLAT
-                and tilt <= self.config.success_tilt_deg
-            )
-            if landed:
-                info["tilt_at_landing_deg"] = tilt
-                info["landing_speed"] = float(d[C.D_SPEED])
-                info["fall_time"] = t_now
-            if self.config.task is not Task.LAND_FLAT:
-                info["regime"] = self._classify().value
-        return info
+    def _episode_end(self, v: list[float], info: dict[str, Any], reward: float) -> float:
+        """The end-of-episode infos (and terms) of the episode that ended this step; returns the
+        reward with the end-of-episode terms added."""
+        landed = v[_LANDED] != 0.0
+        info["landed"] = landed
+        regime = self._classify().value if self._task.classify else ""
+        end = EpisodeEnd(landed, info["tilt_deg"], info["time"], regime, self.config)
+        success = bool(self._task.success(end))
+        info["success"] = success
+        info["is_success"] = success
+        if landed:
+            info["tilt_at_landing_deg"] = v[_OUT + Info.LANDING_TILT]
+            info["landing_speed"] = v[_OUT + Info.LANDING_SPEED]
+            info["fall_time"] = v[_OUT + Info.FALL_TIME]
+        if self._task.classify:
+            info["regime"] = regime
+        if self._end_terms:
+            values = self._task.end_reward(end)  # type: ignore[misc]
+            for key, weight in self._end_terms:
+                r = weight * float(values[key[len("reward_"):]])
+                info[key] = r
+                reward += r
+        if v[_NUMERICAL] != 0.0:
+            info["numerical_error"] = True
+        return reward
 
     def _classify(self) -> Any:
         from kkgym.envs.regime_info import classify_path
@@ -297,7 +304,27 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     def __getstate__(self) -> dict[str, Any]:
         s = self.__dict__.copy()
         s["_renderer"] = None  # matplotlib figures do not pickle; a new one is made on demand
+        del s["_out_views"]  # views do not survive pickling: made anew from _out
         return s
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._out_views = _views(self._out)
+
+
+def _views(out: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """The flags, reward and info block the compiled step writes, as views of ``out``."""
+    return out[_FLAGS:_OUT].reshape(N_FLAGS, 1), out[0:1], out[_OUT:].reshape(-1, 1)
+
+
+# Positions in the step's outcome vector (FallingTorusEnv._out): the reward, the flags, the info block.
+_FLAGS = 1
+_OUT = _FLAGS + N_FLAGS
+_TERMINATED = _FLAGS + Flag.TERMINATED
+_TRUNCATED = _FLAGS + Flag.TRUNCATED
+_NUMERICAL = _FLAGS + Flag.NUMERICAL
+_LANDED = _FLAGS + Flag.LANDED
+_DONE = _FLAGS + Flag.DONE
+_STEP_INFO = _OUT + Info.TILT_DEG
 
 __all__ = ["RESET_OPTIONS", "V_SCALE", "W_SCALE", "FallingTorusEnv"]

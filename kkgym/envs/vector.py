@@ -11,13 +11,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from kkgym.envs import core as C
-from kkgym.envs.config import OBS_DIM, EnvConfig, Task
+from kkgym.envs.config import EnvConfig
 from kkgym.envs.engine import Engine
+from kkgym.envs.layout import N_OBS, STEP_INFO_KEYS, Flag, Info
+from kkgym.envs.tasks import EpisodeEnd
 from kkgym.physics.state import N_STATE
 
-_PER_STEP_INFO = ("tilt_deg", "height", "clearance", "time", "reward_tilt", "reward_rate",
-                  "reward_effort", "reward_task", "reward_terminal", "reward_regime")
+
+def _exact(f: Any) -> bool:
+    """Whether an array with these flags is the layout the compiled step takes as it is."""
+    return bool(f.c_contiguous and f.aligned and f.writeable)
 
 
 class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
@@ -79,7 +82,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.metadata = {**self.metadata, "autoreset_mode": mode,
                          "render_fps": 1.0 / self.config.control_dt}
         self.max_episode_steps = max_episode_steps
-        self._engine = Engine(self.config, num_envs)
+        self._engine = Engine(self.config, num_envs, max_steps=max_episode_steps)
+        self._task = self.config.spec
         self.num_envs = self._engine.n
         if parallel is not None:
             if not isinstance(parallel, (bool, np.bool_)):
@@ -88,28 +92,31 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.parallel = parallel
         self.render_mode = None
         high = self.config.observation_bounds()
-        self.single_observation_space = spaces.Box(-high, high, (OBS_DIM,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-high, high, (N_OBS,), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
-        self._engine.point_at(range(self.num_envs), self._gens)
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
         self._all_rows = np.ones(self.num_envs, dtype=bool)  # never written
-        self._outcomes = C.FastCall("outcomes")
-        self._max_steps = -1 if max_episode_steps is None else int(max_episode_steps)
         self._none = np.zeros(0, dtype=np.int64)
+        task = self._task
+        self._step_keys = STEP_INFO_KEYS + tuple("reward_" + t.name for t in task.step_terms)
+        self._end_terms = tuple(("reward_" + t.name, self._engine.weights[t.name])
+                                for t in task.end_terms)
         ones = np.ones(self.num_envs, dtype=bool)
         ones.flags.writeable = False
         zeros = np.zeros(self.num_envs)
         zeros.flags.writeable = False
-        self._constant_infos: dict[str, Any] = {k: None for k in _PER_STEP_INFO}  # key order
-        self._constant_infos.update({"reward_regime": zeros, **{"_" + k: ones for k in _PER_STEP_INFO}})
+        per_step = self._step_keys + tuple(k for k, _ in self._end_terms)
+        self._constant_infos: dict[str, Any] = dict.fromkeys(per_step)  # key order
+        self._constant_infos.update({**{k: zeros for k, _ in self._end_terms},
+                                     **{"_" + k: ones for k in per_step}})
         self._restart_rows = self._none  # rows to restart at the next step (NEXT_STEP)
-        self._ended_rows = np.empty(self.num_envs + 1, dtype=np.int64)  # see core.vector_step
+        self._ended_rows = np.empty(self.num_envs + 1, dtype=np.int64)  # see batch.vector_step
         self._started = False
-        self._record = self.config.task is not Task.LAND_FLAT
+        self._record = task.classify
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
 
     # ----- reset --------------------------------------------------------------------------------
@@ -143,14 +150,14 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             for i in rows:
                 if seeds[i] is not None:
                     self._gens[i] = np.random.default_rng(seeds[i])
-            self._engine.point_at(rows, self._gens)
         for i in rows:
             self._reset_row(int(i), opts)
         self._done[rows] = False
         self._restart_rows = np.flatnonzero(self._done) if self._done.any() else self._none
         self._started = True
-        _, _, numerical, landed, success, _, block, _ = self._outcome(self._all_rows)
-        return self._engine.obs.copy(), self._infos(block, None, numerical, landed, success)
+        flags, rewards, block = self._engine.outcome_arrays()
+        self._engine.outcomes(self._all_rows, flags, rewards, block)
+        return self._engine.obs.copy(), self._infos(block, None, flags)
 
     def _reset_row(self, i: int, opts: Mapping[str, Any] | None) -> None:
         self._engine.reset_row(i, self._gens[i], opts)
@@ -173,10 +180,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         e = self._engine
         shape = (self.num_envs, 3)
         if not (type(actions) is np.ndarray and actions.dtype == np.float32
-                and actions.shape == shape and actions.flags.c_contiguous):
+                and actions.shape == shape and _exact(actions.flags)):
             # The compiled step checks for NaN/inf (raising, with nothing changed) and clips to
             # [-1, 1]; other dtypes are checked here first, since float32 would turn huge finite
-            # values into inf.
+            # values into inf. What passes is exactly the array type the step was compiled for.
             a = np.asarray(actions)
             if a.dtype.kind not in "biuf":
                 raise ValueError(f"actions must be a real numeric array, got dtype {a.dtype}")
@@ -192,25 +199,23 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         # stepped (their infos then describe the new episode).
         rows = self._restart_rows
         restart = self._done if rows.size else self._no_rows
-        flags, rewards, info_block = self._outcome_arrays()
+        flags, rewards, info_block = e.outcome_arrays()
         ended_rows = self._ended_rows
-        ended = e.step_vector(a32, rows, self._gens, restart, self._max_steps, flags, rewards,
-                              info_block, ended_rows)
-        terminated, truncated = flags[C.F_TERMINATED], flags[C.F_TRUNCATED]
-        done = flags[C.F_DONE]
+        ended = e.step_vector(a32, rows, self._gens, restart, flags, rewards, info_block, ended_rows)
+        terminated, truncated = flags[Flag.TERMINATED], flags[Flag.TRUNCATED]
+        done = flags[Flag.DONE]
         if self._record:
             for i in rows.tolist():
                 self._paths[i] = [e.buf[i, :N_STATE].copy()]
             for i in np.flatnonzero(~restart).tolist():
                 self._paths[i].append(e.buf[i, :N_STATE].copy())
-        infos = self._infos(info_block, done if ended else None, flags[C.F_NUMERICAL],
-                            flags[C.F_LANDED], flags[C.F_SUCCESS], int(ended_rows[-1]))
-        if "regime" in infos:
-            task = self.config.task
-            bonus = np.array([e.weights.regime_reward(task, r) if d else 0.0  # type: ignore[arg-type]
-                              for r, d in zip(infos["regime"], done, strict=True)])
-            infos["reward_regime"] = bonus
-            rewards += bonus
+        infos = self._infos(info_block, done if ended else None, flags, int(ended_rows[-1]))
+        if ended and self._end_terms:
+            values = self._task.end_reward(self._end)  # type: ignore[misc]
+            for key, weight in self._end_terms:
+                r = np.where(done, weight * values[key[len("reward_"):]], 0.0)
+                infos[key] = r
+                rewards += r
         obs = e.obs.copy()
         if not next_step and ended:
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
@@ -225,53 +230,34 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             self._restart_rows = self._none
         return obs, rewards, terminated, truncated, infos
 
-    def _outcome_arrays(self) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
-        """Fresh arrays for a step's outcome (returned to the caller, so never reused): flags
-        (terminated, truncated, numerical, landed, success, done), rewards and the info block."""
-        n = self.num_envs
-        # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
-        # stall on 4K aliasing, 5 times slower here.
-        flags = np.empty((C.N_FLAGS, n + 64), dtype=bool)[:, :n]
-        return flags, np.empty(n), np.empty((C.N_INFO, n + 8))[:, :n]
-
-    def _outcome(self, restart: NDArray[np.bool_]) -> tuple[Any, ...]:
-        """The compiled per-row outcome of the rows as they are (see
-        :func:`kkgym.envs.core.outcomes`); reset() reports it with all rows in ``restart``."""
-        e = self._engine
-        flags, rewards, block = self._outcome_arrays()
-        ended = self._outcomes(e.buf, e.terms, e.diag, e.steps, restart, self.config.max_episode_time,
-                               self._max_steps, self.config.success_tilt_deg,
-                               self.config.task is Task.LAND_FLAT, flags, rewards, block)
-        return (*flags[:5], rewards, block, ended)
-
     def _infos(self, block: NDArray[np.float64], done: NDArray[np.bool_] | None,
-               numerical: NDArray[np.bool_], landed: NDArray[np.bool_],
-               success: NDArray[np.bool_], n_numerical: int = -1) -> dict[str, Any]:
+               flags: NDArray[np.bool_], n_numerical: int = -1) -> dict[str, Any]:
         """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``,
-        None when none did), the end-of-episode keys with their masks. The masks that are the same
-        every step (all True, and the zero regime reward of the land-flat task) are shared
-        read-only arrays, built once. ``n_numerical``: how many ended in a numerical error (-1:
-        count them here)."""
+        None when none did), the end-of-episode keys with their masks, ``success`` and
+        ``is_success`` (the task's success rule), and the classifier's ``regime`` on tasks that
+        classify. The masks that are the same every step (all True, and the zero end-of-episode
+        terms) are shared read-only arrays, built once. ``n_numerical``: how many ended in a
+        numerical error (-1: count them here)."""
         e = self._engine
         infos: dict[str, Any] = self._constant_infos.copy()
-        (infos["tilt_deg"], infos["height"], infos["clearance"], infos["time"], infos["reward_tilt"],
-         infos["reward_rate"], infos["reward_effort"], infos["reward_task"],
-         infos["reward_terminal"]) = block[:C.I_TERMS + 5]
+        infos.update(zip(self._step_keys, block[Info.TILT_DEG:], strict=True))
         if done is not None:
+            landed = flags[Flag.LANDED]
+            numerical = flags[Flag.NUMERICAL]
             landed_mask = landed.copy()
             landed_mask.flags.writeable = False
             done_mask = done.copy()
             done_mask.flags.writeable = False
             infos.update({
                 "landed": landed, "_landed": done_mask,
-                "success": success, "_success": done_mask,
-                "tilt_at_landing_deg": block[C.I_LANDING_TILT], "_tilt_at_landing_deg": landed_mask,
-                "landing_speed": block[C.I_LANDING_SPEED], "_landing_speed": landed_mask,
-                "fall_time": block[C.I_FALL_TIME], "_fall_time": landed_mask,
+                "tilt_at_landing_deg": block[Info.LANDING_TILT], "_tilt_at_landing_deg": landed_mask,
+                "landing_speed": block[Info.LANDING_SPEED], "_landing_speed": landed_mask,
+                "fall_time": block[Info.FALL_TIME], "_fall_time": landed_mask,
             })
             if n_numerical > 0 or (n_numerical < 0 and numerical.any()):
                 infos["numerical_error"] = numerical & done
                 infos["_numerical_error"] = infos["numerical_error"].copy()
+            regimes: Any = ""
             if self._record:
                 from kkgym.envs.regime_info import classify_path
 
@@ -282,6 +268,13 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                     ).value
                 infos["regime"] = regimes
                 infos["_regime"] = done.copy()
+            self._end = EpisodeEnd(landed, block[Info.TILT_DEG], block[Info.TIME], regimes,
+                                   self.config)
+            success = np.asarray(self._task.success(self._end), dtype=bool) & done
+            infos["success"] = success
+            infos["_success"] = done_mask
+            infos["is_success"] = success
+            infos["_is_success"] = done_mask
         return infos
 
     # ----- accessors ----------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The chaotic task's dense term (kkgym.envs.core._regime_reward, CHAOTIC branch) on prescribed
+"""The chaotic task's dense term (kkgym.envs.tasks.chaotic.dense) on prescribed
 horizontal-velocity signals: periodic and two-frequency paths, planar or circular, earn about
 nothing however large; a Lorenz-driven (broadband) one earns clearly more; small motion earns
 little. The same term inside the env: reset clears its spectrum."""
@@ -12,7 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from kkgym.envs import core as C
+from kkgym.envs.layout import N_CFG, Cfg
+from kkgym.envs.tasks import chaotic as C
 
 DT = 0.05  # the default control step
 A = 0.05  # m/s, a sizeable lateral velocity (0.2 v_scale)
@@ -21,18 +22,16 @@ Signal = Callable[[float], tuple[float, float]]
 
 def _dense(sig: Signal, duration: float = 60.0, skip: float = 10.0) -> float:
     """Mean per-second dense term over [skip, duration] s for the horizontal velocity sig(t)."""
-    cfg = np.zeros((1, C.N_CFG))
-    cfg[0, C.C_V_SCALE] = 0.25
-    cfg[0, C.C_DT] = DT
-    cfg[0, C.C_W_LATERAL] = 1.0
+    cfg = np.zeros((1, N_CFG))
+    cfg[0, Cfg.V_SCALE] = 0.25
+    cfg[0, Cfg.DT] = DT
     work = np.zeros((1, C.N_WORK))
     vx, vy = sig(0.0)
-    work[0, C.W_VMEAN], work[0, C.W_VMEAN + 1] = vx, vy
+    work[0, C.W.VMEAN], work[0, C.W.VMEAN + 1] = vx, vy
     out = []
     for k in range(1, int(duration / DT)):
         vx, vy = sig(k * DT)
-        out.append(C._regime_reward(C.TASK_CHAOTIC, vx, vy, cfg, work, 0))
-        work[0, C.W_UH], work[0, C.W_UH + 1] = vx, vy
+        out.append(C.dense(0, vx, vy, cfg, 1.0, work))
     return float(np.mean(out[int(skip / DT):]))
 
 
@@ -98,6 +97,6 @@ def test_reset_clears_the_spectrum() -> None:
     for _ in range(100):
         env.step(np.array([1.0, -1.0, 0.5], dtype=np.float32))
     work = env.unwrapped._engine.work
-    assert np.any(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC] != 0.0)
+    assert np.any(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC] != 0.0)
     env.reset(seed=1)
-    np.testing.assert_array_equal(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC], 0.0)
+    np.testing.assert_array_equal(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC], 0.0)

@@ -15,7 +15,8 @@ import pytest
 from scipy import stats
 
 import kkgym  # noqa: F401 (registers the ids)
-from kkgym.envs import core as C
+from kkgym.envs import noise as C
+from kkgym.envs.layout import Cfg
 
 
 @nb.njit(cache=False)
@@ -97,19 +98,19 @@ def test_ou_disturbance_has_its_stationary_std_and_correlation() -> None:
     env = gym.make_vec("FallingTorus-v0", num_envs=n, parallel=False)
     env.reset(seed=11)
     e = env.unwrapped._engine  # type: ignore[attr-defined]
-    sigma = e.cfg[:, C.C_OU_SIGMA][:, None]
+    sigma = e.cfg[:, Cfg.OU_SIGMA][:, None]
     zero = np.zeros((n, 3), dtype=np.float32)
     ws = []
     for _ in range(6):
         env.step(zero)
-        ws.append(e.work[:, C.W_OU:C.W_OU + 3] / sigma)
+        ws.append(e.ou[:, 0:3] / sigma)
     ws = np.array(ws)  # (steps, n, 3): the disturbance after each step
     m = ws[0].size
     trunc_std = math.sqrt(stats.truncnorm.var(-C.NOISE_CLIP, C.NOISE_CLIP))
     for z in ws:
         assert abs(z.std() - trunc_std) < 5 / math.sqrt(2 * m)
         assert np.abs(z).max() <= C.NOISE_CLIP
-    rho = float(e.cfg[0, C.C_OU_DECAY])
+    rho = float(e.cfg[0, Cfg.OU_DECAY])
     lag1 = np.mean([np.corrcoef(ws[t].ravel(), ws[t + 1].ravel())[0, 1] for t in range(5)])
     assert abs(lag1 - rho) < 5 * (1 - rho * rho) / math.sqrt(m)
     env.close()

@@ -1,0 +1,170 @@
+"""What a task is: the contract every module in :mod:`kkgym.envs.tasks` fulfils.
+
+A task (one module, see ``docs/tasks.md``) declares a :class:`TaskSpec`:
+
+- its reward **terms**, each a :class:`Term` with a name and a default weight: per-step terms are
+  computed by the task's compiled ``reward``; end-of-episode terms by its Python ``end_reward``;
+- its compiled per-row **reward** ``reward(i, m, b, cfg, w, work, terms)``, called after every
+  control step of row i (see :func:`reward_signature`), and optionally a compiled **start**
+  ``start(i, m, b, cfg, work)`` that sets up its own per-row state at an episode's start;
+- its own per-row state, ``work`` float64 columns (the layout is the task's, an enum in its module;
+  zeroed at every start before ``start`` runs);
+- its **success** rule, a Python function of the :class:`EpisodeEnd`, reported as
+  ``info["success"]`` and ``info["is_success"]`` (SB3's name) when an episode ends;
+- its episode settings (whether episodes are classified into regimes, ``info["regime"]``) and its
+  registration (env id, default keyword arguments, ``max_episode_steps``) and the heuristics the
+  evaluation table shows beside trained policies.
+
+Everything else is derived from the specs: the registered ids, the infos (``reward_<term>``), the
+weights (:class:`kkgym.envs.rewards.RewardWeights`), SB3's ``is_success`` and the heuristics table.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+
+class Motion(NamedTuple):
+    """What a row's step measured, as the reward sees it (after the step, or at the start)."""
+
+    tilt: float  # angle of the symmetry axis from the vertical, rad in [0, pi/2]
+    cos_tilt: float  # its cosine
+    vx: float  # world-frame horizontal velocity, m/s
+    vy: float
+    speed: float  # |U|, m/s
+    effort: float  # |a|^2 of the clipped action, -
+    landed: bool  # the step ended touching the bottom
+
+
+@dataclass(frozen=True)
+class Term:
+    """A named reward term and its default weight."""
+
+    name: str
+    weight: float
+    doc: str
+    #: Paid once when an episode ends (by ``end_reward``, in Python) rather than at every step.
+    at_end: bool = False
+
+
+class EpisodeEnd(NamedTuple):
+    """An ended episode, as the success rule and ``end_reward`` see it: scalars in the single env,
+    arrays (one entry per row, meaningful where the row's episode ended) in the vector env."""
+
+    landed: Any  # bool: the episode ended touching the bottom
+    tilt_deg: Any  # the tilt at the end, degrees
+    time: Any  # the time since release, s
+    regime: Any  # the classifier's verdict (str) on tasks that classify, else ""
+    config: Any  # the EnvConfig
+
+
+@dataclass(frozen=True, eq=False)
+class TaskSpec:
+    """A task (see the module docstring). ``name`` is the ``task=`` argument (and the ``Task``
+    member ``name.upper()``); identity is the spec object itself."""
+
+    name: str
+    summary: str
+    terms: tuple[Term, ...]
+    reward: Any  # a compiled function, see reward_signature
+    success: Callable[[EpisodeEnd], Any]
+    env_id: str
+    max_episode_steps: int
+    defaults: Mapping[str, Any] = field(default_factory=dict)
+    start: Any = None  # a compiled function start(i, m, b, cfg, work), or None
+    work: int = 0  # columns of per-row state
+    end_reward: Callable[[EpisodeEnd], Mapping[str, Any]] | None = None
+    classify: bool = False
+    heuristics: tuple[str, ...] = ("zero", "random")
+    #: A digest of the task's source (see _fingerprint), set on construction.
+    fingerprint: str = field(init=False, default="")
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier() or self.name != self.name.lower():
+            raise ValueError(f"task name must be a lower-case identifier, got {self.name!r}")
+        names = [t.name for t in self.terms]
+        if len(set(names)) != len(names):
+            raise ValueError(f"task {self.name!r}: term names must be unique, got {names}")
+        if not any(not t.at_end for t in self.terms):
+            raise ValueError(f"task {self.name!r} must have at least one per-step term")
+        if any(t.at_end for t in self.terms) and self.end_reward is None:
+            raise ValueError(f"task {self.name!r} has end-of-episode terms but no end_reward")
+        if isinstance(self.work, bool) or not isinstance(self.work, int) or self.work < 0:
+            raise ValueError(f"task {self.name!r}: work must be an integer >= 0, got {self.work!r}")
+        if isinstance(self.max_episode_steps, bool) or not isinstance(self.max_episode_steps, int) \
+                or self.max_episode_steps < 1:
+            raise ValueError(f"task {self.name!r}: max_episode_steps must be an integer >= 1, "
+                             f"got {self.max_episode_steps!r}")
+        for fn, what in ((self.reward, "reward"), (self.start, "start")):
+            if fn is not None and not hasattr(fn, "py_func"):
+                raise ValueError(f"task {self.name!r}: {what} must be a numba-compiled function "
+                                 f"(decorated with kkgym._jit's _jit_inline), got {fn!r}")
+        object.__setattr__(self, "fingerprint", _fingerprint(self))
+
+    # ----- derived --------------------------------------------------------------------------------
+    @property
+    def value(self) -> str:
+        """The task's name (as an enum member's value)."""
+        return self.name
+
+    @property
+    def step_terms(self) -> tuple[Term, ...]:
+        """The terms the compiled reward writes, in its column order."""
+        return tuple(t for t in self.terms if not t.at_end)
+
+    @property
+    def end_terms(self) -> tuple[Term, ...]:
+        return tuple(t for t in self.terms if t.at_end)
+
+    def step_weights(self, weights: Mapping[str, float] | None = None) -> np.ndarray:
+        """The per-step terms' weights in column order (the defaults, or ``weights[name]``)."""
+        w = weights or {}
+        return np.array([float(w.get(t.name, t.weight)) for t in self.step_terms])
+
+    def __repr__(self) -> str:
+        return f"<Task {self.name}>"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Pickled by name: the registry's spec in the process that unpickles it.
+        from kkgym.envs.tasks import get_task
+
+        return (get_task, (self.name,))
+
+
+def _fingerprint(spec: TaskSpec) -> str:
+    """A digest of the source of the modules that define the task's compiled functions: part of
+    their compiled code's cache key, so that editing a task recompiles the steps that inline it."""
+    h = hashlib.sha256(spec.name.encode())
+    seen = set()
+    for fn in (spec.reward, spec.start):
+        if fn is None:
+            continue
+        mod = sys.modules.get(fn.py_func.__module__)
+        if mod is None or mod.__name__ in seen:
+            continue
+        seen.add(mod.__name__)
+        try:
+            h.update(inspect.getsource(mod).encode())
+        except (OSError, TypeError):
+            h.update(fn.py_func.__code__.co_code)
+    return h.hexdigest()[:16]
+
+
+def reward_signature() -> str:
+    """The contract of a task's compiled functions (also in docs/tasks.md)."""
+    return (
+        "reward(i, m, b, cfg, w, work, terms) -> None: row i's per-step terms of this step, each "
+        "already weighted (w[k], the weight of per-step term k) and times the control step where "
+        "it is a rate, into terms[i, k]; m is the row's Motion after the step, b the batch buffer "
+        "(the state b[i, S.*] after the step), cfg the per-row settings (kkgym.envs.layout.Cfg), "
+        "work the task's own per-row state (N, spec.work). "
+        "start(i, m, b, cfg, work) -> None: set up row i's work columns at an episode's start (m: "
+        "the Motion of the initial state)."
+    )

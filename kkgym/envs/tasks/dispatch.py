@@ -1,0 +1,90 @@
+"""How compiled code reaches a task's compiled functions.
+
+A :class:`~kkgym.envs.tasks.base.TaskSpec` passed to a compiled function is typed as a
+:class:`TaskType` keyed by the task's name and fingerprint, so numba compiles (and caches) one
+specialization of the step per task, with the task's ``reward`` and ``start`` inlined through
+:func:`task_reward` and :func:`task_start`: a process compiles only the tasks it runs, and a task
+edited or added later gets its own compiled step. These are numba's extension API (``typeof_impl``,
+``overload``); the value passed carries no data.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import types
+from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
+
+from kkgym.envs.tasks.base import TaskSpec
+
+
+class TaskType(types.Type):
+    """The numba type of a task: one per (name, fingerprint)."""
+
+    def __init__(self, task_name: str, fingerprint: str) -> None:
+        self.task_name = task_name
+        self.fingerprint = fingerprint
+        super().__init__(name=f"Task({task_name}@{fingerprint})")
+
+
+@typeof_impl.register(TaskSpec)
+def _typeof_task(val: TaskSpec, c: Any) -> TaskType:
+    return TaskType(val.name, val.fingerprint)
+
+
+register_model(TaskType)(models.OpaqueModel)
+
+
+@unbox(TaskType)
+def _unbox_task(typ: TaskType, obj: Any, c: Any) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value())
+
+
+def _spec(typ: TaskType) -> TaskSpec:
+    from kkgym.envs.tasks import get_task
+
+    spec = get_task(typ.task_name)
+    if spec.fingerprint != typ.fingerprint:
+        raise TypeError(f"task {typ.task_name!r} changed since this code was typed")
+    return spec
+
+
+def task_reward(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any,
+                terms: Any) -> None:
+    """The task's compiled ``reward`` (compiled code only; see kkgym.envs.tasks.base)."""
+    raise NotImplementedError("task_reward is called from compiled code only")
+
+
+def task_start(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
+    """The task's compiled ``start``, if it has one (compiled code only)."""
+    raise NotImplementedError("task_start is called from compiled code only")
+
+
+@overload(task_reward, inline="always")
+def _task_reward(task: Any, i: Any, m: Any, b: Any, cfg: Any, w: Any, work: Any,
+                 terms: Any) -> Any:
+    if not isinstance(task, TaskType):
+        return None
+    fn = _spec(task).reward
+
+    def impl(task: Any, i: Any, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
+        fn(i, m, b, cfg, w, work, terms)
+
+    return impl
+
+
+@overload(task_start, inline="always")
+def _task_start(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> Any:
+    if not isinstance(task, TaskType):
+        return None
+    fn = _spec(task).start
+    if fn is None:
+        def nothing(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> None:
+            pass
+
+        return nothing
+
+    def impl(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> None:
+        fn(i, m, b, cfg, work)
+
+    return impl
