@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from kkgym._jit import _jit_parallel, _jit_rows
 from kkgym.envs.draws import next_double
 from kkgym.envs.layout import N_DRAWS, Flag
-from kkgym.envs.records import Batch, Starts
+from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.row import advance_listed, outcome, start_row, step_rows
 from kkgym.physics import kernel as K
 from kkgym.physics.kernel import B
@@ -44,12 +44,19 @@ _EXPONENT32 = np.uint32(0x7F800000)
 
 
 @_jit_rows
-def step_scalar(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32],
-                flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-                info: NDArray[np.float64]) -> bool:
+def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32]) -> bool:
     """One control step of every FLYING row on the kernel's scalar path (kkgym.envs.row.step_rows),
-    in one thread; every other row's step count and outcome too. Returns False, changing nothing,
-    when an action is not finite. ``st.rows`` is used as scratch."""
+    in one thread; every other row's step count and outcome too.
+
+    Args:
+        task: the task.
+        s: the batch.
+        st: its starts (``st.rows`` is used as scratch).
+        out: the outcome, every row's.
+        actions: (N, 3) float32.
+
+    Returns False, changing nothing, when an action is not finite.
+    """
     if not actions_finite(actions):
         return False
     b = s.b
@@ -59,30 +66,38 @@ def step_scalar(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32],
         rows[m] = i
         m += b[i, B.STATUS] == K.FLYING
     if m > 0:
-        step_rows(task, rows, 0, m, s, actions, advance_listed, s.ws[0], flags, rewards, info)
+        step_rows(task, rows, 0, m, s, actions, advance_listed, s.ws[0], out)
     j = 0
     for i in range(b.shape[0]):
         if j < m and rows[j] == i:
             j += 1
         else:
             s.steps[i] += 1
-            outcome(i, False, s, flags, rewards, info)
+            outcome(i, False, s, out)
     return True
 
 
 @_jit_rows
 def _step_block(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
-                actions: NDArray[np.float32], ws: NDArray[np.float64], flags: NDArray[np.bool_],
-                rewards: NDArray[np.float64], info: NDArray[np.float64]) -> None:
-    """:func:`kkgym.envs.row.step_rows` of one kernel block of rows, on the block path."""
-    step_rows(task, rows, start, cnt, s, actions, K.advance_chunk, ws, flags, rewards, info)
+                actions: NDArray[np.float32], ws: NDArray[np.float64], out: Outcome) -> None:
+    """:func:`kkgym.envs.row.step_rows` of one kernel block of rows, on the block path (the
+    arguments are step_rows')."""
+    step_rows(task, rows, start, cnt, s, actions, K.advance_chunk, ws, out)
 
 
 @_jit_rows
 def start_rows(task: Any, s: Batch, st: Starts, m: int) -> int:
-    """Start an episode in each of the rows st.rows[:m] (kkgym.envs.row.start_row). Returns -1, or
-    the first k whose torus would start touching the bottom (that row and the ones after it are
-    left unchanged)."""
+    """Start an episode in each of the rows st.rows[:m] (kkgym.envs.row.start_row).
+
+    Args:
+        task: the task.
+        s: the batch.
+        st: the starts: rows, draws, overrides, tori and torque bounds of the first m.
+        m: how many.
+
+    Returns -1, or the first k whose torus would start touching the bottom (that row and the ones
+    after it are left unchanged).
+    """
     for k in range(m):
         if not start_row(task, k, s, st):
             return k
@@ -90,25 +105,23 @@ def start_rows(task: Any, s: Batch, st: Starts, m: int) -> int:
 
 
 @_jit_parallel
-def vector_step(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32], m: int, draw: bool,
-                par: bool, restart: NDArray[np.bool_], flags: NDArray[np.bool_],
-                rewards: NDArray[np.float64], info: NDArray[np.float64],
-                ended: NDArray[np.int64]) -> int:
+def vector_step(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32], m: int,
+                draw: bool, par: bool) -> int:
     """The vector env's whole step in one call (from Python each call and each argument costs;
     a 1024-env step has ~400 us in all).
 
     Args:
-        task, s, st: the task, the batch and its starts.
+        task: the task.
+        s: the batch.
+        st: its starts. The rows st.rows[:m] (NEXT_STEP's autoreset) are held out of the step and
+            started from their draws st.draws[:m] ...
+        out: every row's outcome (kkgym.envs.row.outcome), and the rows that ended in
+            out.ended[:count], how many of them ended in a numerical error at out.ended[N].
         actions: (N, 3) float32.
-        m: the rows st.rows[:m] (flagged in ``restart``: NEXT_STEP's autoreset) are held out of the
-            step and started from their draws st.draws[:m] ...
+        m: how many rows start.
         draw: ... drawn here when True (row i's N_DRAWS uniforms from its numpy BitGenerator, whose
             state is at st.states[i]: what its Generator.random(N_DRAWS) gives), else given.
         par: share the blocks of rows among numba's threads (the same numbers).
-        restart: (N,) bool, the rows of st.rows[:m].
-        flags, rewards, info: every row's outcome (kkgym.envs.row.outcome).
-        ended: (N + 1,) int64 out: the rows that ended, first, and at [N] how many of them ended in
-            a numerical error.
 
     Returns how many rows ended; -1 when an action is not finite (nothing is changed); -2 - k when
     restart k would start touching the bottom (the step is done and the restarts before k are
@@ -118,7 +131,12 @@ def vector_step(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32], m
         return -1
     b = s.b
     rows = st.rows
+    restart = st.restart
+    n = b.shape[0]
+    for i in range(n):
+        restart[i] = False
     for k in range(m):
+        restart[rows[k]] = True
         b[rows[k], B.STATUS] = K.LANDED  # not FLYING: left alone by the step
     fly = K.flying_rows(b)
     nf = fly.shape[0]
@@ -126,12 +144,11 @@ def vector_step(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32], m
     if par:
         for c in nb.prange(nblk):
             _step_block(task, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s, actions, s.ws[c],
-                        flags, rewards, info)
+                        out)
     else:
         for c in range(nblk):
             _step_block(task, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s, actions, s.ws[0],
-                        flags, rewards, info)
-    n = b.shape[0]
+                        out)
     j = 0
     for i in range(n):  # the rows not stepped count the step too (restarts are then set to 0)
         if j < nf and fly[j] == i:
@@ -152,9 +169,11 @@ def vector_step(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32], m
         if j < nf and fly[j] == i:
             j += 1
         else:
-            outcome(i, restart[i], s, flags, rewards, info)
+            outcome(i, restart[i], s, out)
     count = 0
     numerical = 0
+    flags = out.flags
+    ended = out.ended
     for i in range(n):
         ended[count] = i
         count += flags[Flag.DONE, i]
@@ -164,13 +183,12 @@ def vector_step(task: Any, s: Batch, st: Starts, actions: NDArray[np.float32], m
 
 
 @_jit_rows
-def outcomes(s: Batch, restart: NDArray[np.bool_], flags: NDArray[np.bool_],
-             rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
-    """Every row's outcome as it stands (kkgym.envs.row.outcome; rows in ``restart`` just
+def outcomes(s: Batch, restart: NDArray[np.bool_], out: Outcome) -> int:
+    """Every row's outcome as it stands (kkgym.envs.row.outcome; the rows in ``restart`` just
     started). Returns how many rows ended."""
     count = 0
     for i in range(s.b.shape[0]):
-        count += outcome(i, restart[i], s, flags, rewards, info)
+        count += outcome(i, restart[i], s, out)
     return count
 
 

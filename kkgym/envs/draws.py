@@ -30,8 +30,9 @@ next_double = types.ExternalFunction(_SYMBOL, types.float64(types.voidptr))
 
 def compiled_state(gen: np.random.Generator) -> int:
     """The address of ``gen``'s BitGenerator state for :data:`next_double`, or 0 when its
-    BitGenerator is not PCG64 (then draw in Python). The address is valid while ``gen`` lives."""
-    ct = gen.bit_generator.ctypes
-    if ctypes.cast(ct.next_double, ctypes.c_void_p).value != _PCG64_NEXT_DOUBLE:
+    BitGenerator is not PCG64 (then draw in Python). The address is valid while ``gen`` lives;
+    the first call for a generator costs ~15 us (NumPy builds its ctypes interface then)."""
+    bg = gen.bit_generator
+    if type(bg) is not np.random.PCG64:  # exactly PCG64: its next_double is _PCG64_NEXT_DOUBLE
         return 0
-    return int(ct.state_address)
+    return int(bg.ctypes.state_address)

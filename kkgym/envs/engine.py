@@ -35,7 +35,7 @@ from kkgym.envs.layout import (
     Limit,
     Override,
 )
-from kkgym.envs.records import Batch, Starts
+from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.rewards import RewardWeights
 from kkgym.envs.threads import _AutoParallel
 from kkgym.physics import kernel as K
@@ -63,7 +63,7 @@ def config_vector(config: EnvConfig, max_steps: int | None) -> NDArray[np.float6
     c[Cfg.NOISE] = config.obs_noise
     c[Cfg.V_SCALE] = V_SCALE
     c[Cfg.W_SCALE] = W_SCALE
-    c[Cfg.Z_SCALE] = config.release_height
+    c[Cfg.RELEASE_HEIGHT] = config.release_height
     c[Cfg.H] = config.h
     c[Cfg.NSUB] = config.substeps
     c[Cfg.DT] = config.control_dt
@@ -79,7 +79,6 @@ def limits(config: EnvConfig) -> NDArray[np.float64]:
     lim[Limit.MAX_TILT] = math.radians(config.max_tilt_deg)
     lim[Limit.MAX_OMEGA] = config.max_omega
     lim[Limit.MAX_SPIN] = config.max_spin
-    lim[Limit.HEIGHT] = config.release_height
     lim[Limit.DISTURBANCE] = config.disturbance
     return lim
 
@@ -156,7 +155,9 @@ class Engine:
             bound=np.full(n, self._nominal_bound),
             lim=limits(config),
             states=np.zeros(n, dtype=np.uint64),
+            restart=np.zeros(n, dtype=bool),
         )
+        self._ended = np.empty(n + 1, dtype=np.int64)
         # The arrays by name (the same objects as in the records).
         self.buf = self.batch.b
         self.cfg = self.batch.cfg
@@ -188,20 +189,21 @@ class Engine:
         self.cfg[:, Cfg.MAX_STEPS] = -1 if max_steps is None else max_steps
 
     # ----- the outcome of a step ----------------------------------------------------------------
-    def outcome_arrays(self) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+    def new_outcome(self) -> Outcome:
         """Fresh arrays for a step's outcome (returned to the caller, so never reused): flags
-        (kkgym.envs.layout.Flag), rewards and the info block (kkgym.envs.layout.Info)."""
+        (kkgym.envs.layout.Flag), rewards and the info block (kkgym.envs.layout.Info); ``ended``
+        is the engine's own."""
         n = self.n
         # Rows padded past a multiple of 4 KiB: writes to rows exactly 4 KiB apart (n = 1024 floats)
         # stall on 4K aliasing, 5 times slower here.
         flags = np.empty((N_FLAGS, n + 64), dtype=bool)[:, :n]
-        return flags, np.empty(n), np.empty((Info.TERMS + self.n_terms, n + 8))[:, :n]
+        return Outcome(flags, np.empty(n), np.empty((Info.TERMS + self.n_terms, n + 8))[:, :n],
+                       self._ended)
 
-    def outcomes(self, restart: NDArray[np.bool_], flags: NDArray[np.bool_],
-                 rewards: NDArray[np.float64], info: NDArray[np.float64]) -> int:
-        """Every row's outcome as it stands (rows in ``restart`` just started); returns how many
-        ended."""
-        return int(self._outcomes(self.batch, restart, flags, rewards, info))
+    def outcomes(self, restart: NDArray[np.bool_], out: Outcome) -> int:
+        """Every row's outcome as it stands (rows in ``restart`` just started) into ``out``;
+        returns how many ended."""
+        return int(self._outcomes(self.batch, restart, out))
 
     # ----- reset --------------------------------------------------------------------------------
     def reset_row(self, i: int, gen: np.random.Generator,
@@ -292,19 +294,29 @@ class Engine:
             for k, i in enumerate(rows):
                 self.params[i] = params[k]
 
-    def _compiled_draws(self, m: int, gens: list[np.random.Generator]) -> bool:
-        """Whether the compiled step can draw the restarts st.rows[:m] itself: each row's
-        generator's state address, where the generator changed since the last time."""
+    def use_generators(self, rows: Any, gens: list[np.random.Generator]) -> None:
+        """Note the generators of the listed rows for the compiled draws of their autoresets
+        (done when they are set, so that a step need not; a step still checks, by identity)."""
+        if self._randomized:  # drawn in Python: the tori are made from the draws
+            return
         st = self.starts
         owner = self._state_owner
-        ok = True
-        for i in st.rows[:m].tolist():
+        for i in rows:
+            i = int(i)
             g = gens[i]
             if g is not owner[i]:
                 st.states[i] = compiled_state(g)
                 owner[i] = g
-            ok = ok and st.states[i] != 0
-        return ok
+
+    def _compiled_draws(self, m: int, gens: list[np.random.Generator]) -> bool:
+        """Whether the compiled step can draw the restarts st.rows[:m] itself (each row's generator
+        is a PCG64 one, its state address noted)."""
+        rows = self.starts.rows[:m].tolist()
+        owner = self._state_owner
+        if any(gens[i] is not owner[i] for i in rows):
+            self.use_generators(rows, gens)
+        states = self.starts.states
+        return all(states[i] != 0 for i in rows)
 
     def _refused(self, k: int, params: list[TorusParams] | None) -> ValueError:
         """The error for restart k, whose torus would start touching the bottom."""
@@ -331,20 +343,16 @@ class Engine:
 
     # ----- step ---------------------------------------------------------------------------------
     def step_vector(self, actions: NDArray[np.float32], rows: NDArray[np.int64],
-                    gens: list[np.random.Generator], restart: NDArray[np.bool_],
-                    flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-                    info: NDArray[np.float64], ended: NDArray[np.int64]) -> int:
+                    gens: list[np.random.Generator], out: Outcome) -> int:
         """The vector env's step in one compiled call (:func:`kkgym.envs.batch.vector_step`).
 
         Args:
             actions: (N, 3) float32 as check_actions gives them.
-            rows: the rows (flagged in ``restart``) that start new episodes, drawn from their
-                generators ``gens[i]``, instead of being stepped.
+            rows: the rows that start new episodes, drawn from their generators ``gens[i]``, instead
+                of being stepped (NEXT_STEP's autoreset).
             gens: every row's generator.
-            restart: (N,) bool.
-            flags, rewards, info: the outcome of every row (see :meth:`outcome_arrays`).
-            ended: (N + 1,) int64: the rows that ended and their numerical-error count, as
-                vector_step writes them.
+            out: the outcome of every row (see :meth:`new_outcome`), and the rows that ended with
+                their numerical-error count in out.ended, as vector_step writes them.
 
         Returns how many rows ended. Raises ValueError, changing nothing, if an action is not
         finite.
@@ -365,8 +373,8 @@ class Engine:
         par = auto.choose() if self.parallel is None else self.parallel
         timed = self.parallel is None and auto.probing  # only probe steps are timed
         t0 = time.perf_counter() if timed else 0.0
-        count = int(self._vector_step(self.task, self.batch, self.starts, actions, m, draw, par,
-                                      restart, flags, rewards, info, ended))
+        count = int(self._vector_step(self.task, self.batch, self.starts, out, actions, m, draw,
+                                      par))
         if timed:
             auto.record(par, time.perf_counter() - t0)
         if count == -1:
@@ -377,17 +385,16 @@ class Engine:
             raise self._refused(-2 - count, params)
         return count
 
-    def step(self, actions: NDArray[np.float32], flags: NDArray[Any],
-             rewards: NDArray[np.float64], info: NDArray[np.float64]) -> None:
+    def step(self, actions: NDArray[np.float32], out: Outcome) -> None:
         """Advance every FLYING row by one control step with the given (N, 3) float32 actions, in
         one thread, on the kernel's scalar path (the single env's step; the vector env's is
-        :meth:`step_vector`), and write every row's outcome into flags (N_FLAGS, N) (bool, or
-        float64 0/1: the single env reads all three as one float vector), rewards and info.
+        :meth:`step_vector`), and write every row's outcome into ``out`` (its flags bool, or
+        float64 0/1: the single env reads the whole outcome as one float vector).
 
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        if not self._step_scalar(self.task, self.batch, self.starts, actions, flags, rewards, info):
+        if not self._step_scalar(self.task, self.batch, self.starts, out, actions):
             raise_nonfinite(actions)
 
     # ----- accessors ----------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Range
 from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
 from kkgym.envs.layout import N_FLAGS, N_OBS, STEP_INFO_KEYS, Diag, Flag, Info
+from kkgym.envs.records import Outcome
 from kkgym.envs.tasks import EpisodeEnd, TaskSpec
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
@@ -212,7 +213,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         a = check_actions(action, (3,))
         e = self._engine
-        e.step(a.reshape(1, 3), *self._out_views)
+        e.step(a.reshape(1, 3), self._out_views)
         v = self._out.tolist()
         reward = v[0]
         terminated = v[_TERMINATED] != 0.0
@@ -312,9 +313,10 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self._out_views = _views(self._out)
 
 
-def _views(out: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+def _views(out: NDArray[np.float64]) -> Outcome:
     """The flags, reward and info block the compiled step writes, as views of ``out``."""
-    return out[_FLAGS:_OUT].reshape(N_FLAGS, 1), out[0:1], out[_OUT:].reshape(-1, 1)
+    return Outcome(out[_FLAGS:_OUT].reshape(N_FLAGS, 1), out[0:1], out[_OUT:].reshape(-1, 1),
+                   np.zeros(2, dtype=np.int64))
 
 
 # Positions in the step's outcome vector (FallingTorusEnv._out): the reward, the flags, the info block.

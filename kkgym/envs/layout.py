@@ -34,7 +34,7 @@ class Cfg(enum.IntEnum):
     NOISE = 3  # observation noise std, scaled units
     V_SCALE = 4  # observation scale of the velocity, m/s
     W_SCALE = 5  # observation scale of the angular velocity, rad/s
-    Z_SCALE = 6  # observation scale of the height, m
+    RELEASE_HEIGHT = 6  # the start height of the centre and the observation scale of heights, m
     H = 7  # integrator substep, s
     NSUB = 8  # substeps per control step
     DT = 9  # control step, s
@@ -63,7 +63,7 @@ class Obs(enum.IntEnum):
     OMEGA = 3  # body-frame angular velocity / W_SCALE, 3 columns
     VERTICAL = 6  # world z axis in body coordinates (row 3 of R), 3 columns
     X_AXIS = 9  # world x axis in body coordinates (row 1 of R), 3 columns
-    HEIGHT = 12  # height of the centre / Z_SCALE
+    HEIGHT = 12  # height of the centre / RELEASE_HEIGHT
 
 
 N_OBS = Obs.HEIGHT + 1
@@ -144,8 +144,7 @@ class Limit(enum.IntEnum):
     MAX_TILT = 0  # rad
     MAX_OMEGA = 1  # rad/s, in-plane
     MAX_SPIN = 2  # rad/s, about the symmetry axis
-    HEIGHT = 3  # release height, m
-    DISTURBANCE = 4  # OU std as a fraction of the episode's torque bound
+    DISTURBANCE = 3  # OU std as a fraction of the episode's torque bound
 
 
 N_LIMITS = len(Limit)

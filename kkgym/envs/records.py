@@ -1,14 +1,15 @@
 """The named records the compiled step reads and writes, in place of long argument lists.
 
-Each is a NamedTuple of arrays owned by an :class:`~kkgym.envs.engine.Engine`, made once when the
-engine is made: its arrays (and so its numba type) never change, which is what lets the engine call
-the compiled functions through entry points fixed for those types (kkgym.envs.batch.bind). Column
-layouts are in :mod:`kkgym.envs.layout`.
+Each is a NamedTuple of arrays. :class:`Batch` and :class:`Starts` are owned by an
+:class:`~kkgym.envs.engine.Engine` and made once with it; an :class:`Outcome` is made of arrays
+allocated the same way every step. So a record's numba type never changes, which is what lets the
+engine call the compiled functions through entry points fixed for those types
+(kkgym.envs.batch.Bound). Column layouts are in :mod:`kkgym.envs.layout`.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,3 +41,14 @@ class Starts(NamedTuple):
     bound: NDArray[np.float64]  # (N,) their torque bounds, N m
     lim: NDArray[np.float64]  # (N_LIMITS,) the start limits, Limit
     states: NDArray[np.uint64]  # (N,) per env row, its numpy BitGenerator's state address (0: none)
+    restart: NDArray[np.bool_]  # (N,) scratch: the rows started this step
+
+
+class Outcome(NamedTuple):
+    """A step's outcome per row (kkgym.envs.row.outcome). The vector env returns fresh arrays
+    every step, so it makes one every step; ``ended`` is the engine's scratch."""
+
+    flags: NDArray[Any]  # (N_FLAGS, N) Flag: bool; float64 0/1 in the single env
+    rewards: NDArray[np.float64]  # (N,)
+    info: NDArray[np.float64]  # (Info.TERMS + n, N) Info
+    ended: NDArray[np.int64]  # (N + 1,) the rows that ended, first; at [N], how many numerically

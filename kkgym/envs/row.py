@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from kkgym._jit import _jit, _jit_inline, _jit_rows
 from kkgym.envs.layout import KEY_SCALE, Cfg, Diag, Draw, Flag, Info, Limit, Obs, Override, Rng
 from kkgym.envs.noise import NOISE_CLIP, clip, normal_zig, tnormal
-from kkgym.envs.records import Batch, Starts
+from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.tasks.base import Motion
 from kkgym.envs.tasks.dispatch import task_reward, task_start
 from kkgym.physics import kernel as K
@@ -36,8 +36,7 @@ from kkgym.physics.state import N_STATE, S, rotation
 @_jit_inline
 def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
               actions: NDArray[np.float32], integrate: Any, ws: NDArray[np.float64],
-              flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-              info: NDArray[np.float64]) -> None:
+              out: Outcome) -> None:
     """One control step of the rows rows[start:start + cnt] (all FLYING).
 
     Args:
@@ -48,7 +47,7 @@ def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch
         integrate: the kernel's advance of listed rows, integrate(b, rows, start, cnt, h, nsub,
             land, ws): kkgym.physics.kernel.advance_chunk (the block path) or :func:`advance_listed`.
         ws: the kernel's scratch space for one block (kkgym.physics.kernel.WORKSPACE floats).
-        flags, rewards, info: the step's outcome (kkgym.envs.layout.Flag, Info), by row.
+        out: the step's outcome, by row.
     """
     for k in range(start, start + cnt):
         torque(rows[k], s, actions)
@@ -58,7 +57,7 @@ def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch
         i = rows[k]
         finish(task, i, s)
         s.steps[i] += 1
-        outcome(i, False, s, flags, rewards, info)
+        outcome(i, False, s, out)
 
 
 @_jit_rows
@@ -133,7 +132,7 @@ def observe(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArr
         b[i, S.W1] * ws, b[i, S.W2] * ws, b[i, S.W3] * ws,
         # World z and x axes in body coordinates: rows 3 and 1 of R(q); continuous in q.
         r20, r21, r22, r00, r01, r02,
-        b[i, S.Z] / cfg[i, Cfg.Z_SCALE],
+        b[i, S.Z] / cfg[i, Cfg.RELEASE_HEIGHT],
     )
     for j in range(Obs.HEIGHT + 1):
         x = o[j]
@@ -166,8 +165,7 @@ def _row_finite(b: NDArray[np.float64], i: int) -> bool:
 
 
 @_jit_inline
-def outcome(i: int, restart: bool, s: Batch, flags: NDArray[np.bool_], rewards: NDArray[np.float64],
-            info: NDArray[np.float64]) -> bool:
+def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     """The episode-end rule, and row i's reward and infos; returns whether its episode ended.
 
     Terminated: the torus touched the bottom. Truncated (unless terminated): a numerical error or
@@ -183,6 +181,9 @@ def outcome(i: int, restart: bool, s: Batch, flags: NDArray[np.bool_], rewards: 
     trunc = False
     num = False
     terms = s.terms
+    flags = out.flags
+    rewards = out.rewards
+    info = out.info
     if restart:
         rewards[i] = 0.0
     else:
@@ -236,7 +237,7 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     v1 = _pick(o[k, Override.VELOCITY], 0.0)
     v2 = _pick(o[k, Override.VELOCITY + 1], 0.0)
     v3 = _pick(o[k, Override.VELOCITY + 2], 0.0)
-    height = _pick(o[k, Override.HEIGHT], lim[Limit.HEIGHT])
+    height = _pick(o[k, Override.HEIGHT], s.cfg[i, Cfg.RELEASE_HEIGHT])
     q = _tilt_quat(tilt, azimuth, spin_angle)
     y = (v1, v2, v3, w1, w2, w3, q[0], q[1], q[2], q[3], 0.0, 0.0, height)
     # The kernel's own contact test, so a start accepted here is one the first step does not

@@ -97,6 +97,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._gens: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.num_envs)]
+        self._engine.use_generators(range(self.num_envs), self._gens)
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._no_rows = np.zeros(self.num_envs, dtype=bool)  # never written: copied when stored
         self._all_rows = np.ones(self.num_envs, dtype=bool)  # never written
@@ -114,7 +115,6 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._constant_infos.update({**{k: zeros for k, _ in self._end_terms},
                                      **{"_" + k: ones for k in per_step}})
         self._restart_rows = self._none  # rows to restart at the next step (NEXT_STEP)
-        self._ended_rows = np.empty(self.num_envs + 1, dtype=np.int64)  # see batch.vector_step
         self._started = False
         self._record = task.classify
         self._paths: list[list[NDArray[np.float64]]] = [[] for _ in range(self.num_envs)]
@@ -150,14 +150,15 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             for i in rows:
                 if seeds[i] is not None:
                     self._gens[i] = np.random.default_rng(seeds[i])
+            self._engine.use_generators(rows, self._gens)
         for i in rows:
             self._reset_row(int(i), opts)
         self._done[rows] = False
         self._restart_rows = np.flatnonzero(self._done) if self._done.any() else self._none
         self._started = True
-        flags, rewards, block = self._engine.outcome_arrays()
-        self._engine.outcomes(self._all_rows, flags, rewards, block)
-        return self._engine.obs.copy(), self._infos(block, None, flags)
+        out = self._engine.new_outcome()
+        self._engine.outcomes(self._all_rows, out)
+        return self._engine.obs.copy(), self._infos(out.info, None, out.flags)
 
     def _reset_row(self, i: int, opts: Mapping[str, Any] | None) -> None:
         self._engine.reset_row(i, self._gens[i], opts)
@@ -199,9 +200,9 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         # stepped (their infos then describe the new episode).
         rows = self._restart_rows
         restart = self._done if rows.size else self._no_rows
-        flags, rewards, info_block = e.outcome_arrays()
-        ended_rows = self._ended_rows
-        ended = e.step_vector(a32, rows, self._gens, restart, flags, rewards, info_block, ended_rows)
+        out = e.new_outcome()
+        ended = e.step_vector(a32, rows, self._gens, out)
+        flags, rewards, info_block, ended_rows = out
         terminated, truncated = flags[Flag.TERMINATED], flags[Flag.TRUNCATED]
         done = flags[Flag.DONE]
         if self._record:
