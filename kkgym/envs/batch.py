@@ -18,7 +18,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym._jit import _jit_parallel, _jit_rows
+from kkgym._jit import jit_parallel, jit_rows
 from kkgym.envs.draws import next_double
 from kkgym.envs.layout import N_DRAWS, Flag
 from kkgym.envs.records import Batch, Outcome, Starts
@@ -27,7 +27,7 @@ from kkgym.physics import kernel as K
 from kkgym.physics.kernel import B
 
 
-@_jit_rows
+@jit_rows
 def actions_finite(actions: NDArray[np.float32]) -> bool:
     """True when every entry of the (N, 3) C-contiguous actions is finite: no float32 has all
     exponent bits set (a max over the bits, which compiles to vector code; isfinite per entry with
@@ -43,7 +43,7 @@ def actions_finite(actions: NDArray[np.float32]) -> bool:
 _EXPONENT32 = np.uint32(0x7F800000)
 
 
-@_jit_rows
+@jit_rows
 def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32]) -> bool:
     """One control step of every FLYING row on the kernel's scalar path (kkgym.envs.row.step_rows),
     in one thread; every other row's step count and outcome too.
@@ -77,7 +77,7 @@ def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[
     return True
 
 
-@_jit_rows
+@jit_rows
 def _step_block(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
                 actions: NDArray[np.float32], ws: NDArray[np.float64], out: Outcome) -> None:
     """:func:`kkgym.envs.row.step_rows` of one kernel block of rows, on the block path (the
@@ -85,7 +85,7 @@ def _step_block(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Bat
     step_rows(task, rows, start, cnt, s, actions, K.advance_chunk, ws, out)
 
 
-@_jit_rows
+@jit_rows
 def start_rows(task: Any, s: Batch, st: Starts, m: int) -> int:
     """Start an episode in each of the rows st.rows[:m] (kkgym.envs.row.start_row).
 
@@ -104,7 +104,7 @@ def start_rows(task: Any, s: Batch, st: Starts, m: int) -> int:
     return -1
 
 
-@_jit_parallel
+@jit_parallel
 def vector_step(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32], m: int,
                 draw: bool, par: bool) -> int:
     """The vector env's whole step in one call (from Python each call and each argument costs;
@@ -182,7 +182,7 @@ def vector_step(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[
     return count
 
 
-@_jit_rows
+@jit_rows
 def outcomes(s: Batch, restart: NDArray[np.bool_], out: Outcome) -> int:
     """Every row's outcome as it stands (kkgym.envs.row.outcome; the rows in ``restart`` just
     started). Returns how many rows ended."""

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym._jit import _jit
+from kkgym._jit import jit
 
 #: Disturbance and observation noise are Gaussian truncated at this many standard deviations.
 NOISE_CLIP = 4.0
@@ -26,7 +26,7 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@_jit
+@jit
 def _splitmix(x: np.uint64) -> np.uint64:
     z = x + _GOLDEN
     z = (z ^ (z >> np.uint64(30))) * _M1
@@ -34,7 +34,7 @@ def _splitmix(x: np.uint64) -> np.uint64:
     return z ^ (z >> np.uint64(31))
 
 
-@_jit
+@jit
 def _uniform(key: np.uint64, ctr: np.uint64) -> float:
     """A uniform in (0, 1) from (key, counter): output ctr of SplitMix64 seeded with key (one
     mixing of key + (ctr + 1) x golden gamma), 53 random bits, never exactly 0."""
@@ -42,7 +42,7 @@ def _uniform(key: np.uint64, ctr: np.uint64) -> float:
     return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@_jit
+@jit
 def normal(key: np.uint64, ctr: np.uint64) -> float:
     """A standard normal (Box-Muller on two counter-based uniforms at 2 ctr, 2 ctr + 1)."""
     c2 = ctr * np.uint64(2)
@@ -86,7 +86,7 @@ _ZK, _ZW, _ZF = _ziggurat_tables()
 _MASK52 = np.uint64(0x000FFFFFFFFFFFFF)
 
 
-@_jit
+@jit
 def normal_zig(key: np.uint64, ctr: np.uint64) -> tuple[float, np.uint64]:
     """A standard normal by the ziggurat (:func:`_ziggurat_tables`) on the counter-based outputs
     c = ctr, ctr + 1, ...: one output and no transcendental function 99 % of the time (8 bits pick
@@ -118,7 +118,7 @@ def normal_zig(key: np.uint64, ctr: np.uint64) -> tuple[float, np.uint64]:
             return x, c
 
 
-@_jit
+@jit
 def clip(x: float, lim: float) -> float:
     """x clipped to [-lim, lim]."""
     if x > lim:
@@ -128,7 +128,7 @@ def clip(x: float, lim: float) -> float:
     return x
 
 
-@_jit
+@jit
 def tnormal(key: np.uint64, ctr: np.uint64) -> float:
     """A standard normal truncated (clipped) at +-NOISE_CLIP."""
     return clip(normal(key, ctr), NOISE_CLIP)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym._jit import _jit, _jit_inline, _jit_rows
+from kkgym._jit import jit, jit_inline, jit_rows
 from kkgym.envs.layout import KEY_SCALE, Cfg, Diag, Draw, Flag, Info, Limit, Obs, Override, Rng
 from kkgym.envs.noise import NOISE_CLIP, clip, normal_zig, tnormal
 from kkgym.envs.records import Batch, Outcome, Starts
@@ -33,7 +33,7 @@ from kkgym.physics.state import N_STATE, S, rotation
 
 
 # ----- a control step, in order ----------------------------------------------------------------
-@_jit_inline
+@jit_inline
 def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
               actions: NDArray[np.float32], integrate: Any, ws: NDArray[np.float64],
               out: Outcome) -> None:
@@ -60,16 +60,25 @@ def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch
         outcome(i, False, s, out)
 
 
-@_jit_rows
+@jit_rows
 def advance_listed(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
                    h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
     """The kernel's scalar path over rows[start:start + cnt] (what a single env compiles: not the
-    block path of kkgym.physics.kernel.advance_chunk, which gives the same numbers)."""
+    block path of kkgym.physics.kernel.advance_chunk, which gives the same numbers).
+
+    Args:
+        b: the batch buffer.
+        rows, start, cnt: the rows.
+        h: the substep, s.
+        nsub: substeps.
+        land: stop at contact.
+        ws: unused (advance_chunk's scratch space).
+    """
     for k in range(start, start + cnt):
         K.advance_row(b, rows[k], h, nsub, land)
 
 
-@_jit_inline
+@jit_inline
 def torque(i: int, s: Batch, actions: NDArray[np.float32]) -> None:
     """Row i's body torque for this step (held over it): clipped action x bound + disturbance."""
     tmax = s.cfg[i, Cfg.MAX_TORQUE]
@@ -81,7 +90,7 @@ def torque(i: int, s: Batch, actions: NDArray[np.float32]) -> None:
     s.diag[i, Diag.EFFORT] = effort
 
 
-@_jit_inline
+@jit_inline
 def finish(task: Any, i: int, s: Batch) -> None:
     """After the physics: row i's disturbance update, observation, diagnostics and reward terms."""
     b = s.b
@@ -100,11 +109,18 @@ def finish(task: Any, i: int, s: Batch) -> None:
     task_reward(task, i, m, b, s.cfg, s.weights, s.work, s.terms)
 
 
-@_jit_inline
+@jit_inline
 def disturb(i: int, cfg: NDArray[np.float64], rng: NDArray[np.uint64],
             ou: NDArray[np.float64]) -> None:
-    """The disturbance torque's exact Ornstein-Uhlenbeck update over one control step, truncated
-    like its stationary law."""
+    """Row i's disturbance torque: its exact Ornstein-Uhlenbeck update over one control step,
+    truncated like its stationary law.
+
+    Args:
+        i: the row.
+        cfg: the per-row settings (OU_DECAY, OU_SIGMA).
+        rng: the rows' in-step generators (kkgym.envs.noise).
+        ou: the disturbance torques, N m, updated.
+    """
     dec = cfg[i, Cfg.OU_DECAY]
     sig = cfg[i, Cfg.OU_SIGMA]
     kick = sig * math.sqrt(1.0 - dec * dec)
@@ -119,10 +135,18 @@ def disturb(i: int, cfg: NDArray[np.float64], rng: NDArray[np.uint64],
     ou[i, 2] = clip(ou[i, 2] * dec + kick * z2, lim)
 
 
-@_jit_rows
+@jit_rows
 def observe(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArray[np.uint64],
             obs: NDArray[np.float32]) -> None:
-    """Row i's scaled observation (kkgym.envs.layout.Obs), with truncated Gaussian noise."""
+    """Row i's scaled observation (kkgym.envs.layout.Obs), with truncated Gaussian noise.
+
+    Args:
+        i: the row.
+        b: the batch buffer.
+        cfg: the per-row settings (scales, NOISE).
+        rng: the rows' in-step generators.
+        obs: out, float32.
+    """
     r00, r01, r02, _, _, _, r20, r21, r22 = rotation(b[i, S.QW], b[i, S.QX], b[i, S.QY], b[i, S.QZ])
     vs = 1.0 / cfg[i, Cfg.V_SCALE]
     ws = 1.0 / cfg[i, Cfg.W_SCALE]
@@ -142,7 +166,7 @@ def observe(i: int, b: NDArray[np.float64], cfg: NDArray[np.float64], rng: NDArr
         obs[i, j] = x
 
 
-@_jit_inline
+@jit_inline
 def motion(i: int, b: NDArray[np.float64], effort: float) -> Motion:
     """What row i's state shows (kkgym.envs.tasks.base.Motion)."""
     r00, r01, r02, r10, r11, r12, _, _, r22 = rotation(b[i, S.QW], b[i, S.QX], b[i, S.QY],
@@ -156,7 +180,7 @@ def motion(i: int, b: NDArray[np.float64], effort: float) -> Motion:
                   math.sqrt(v1 * v1 + v2 * v2 + v3 * v3), effort, b[i, B.STATUS] == K.LANDED)
 
 
-@_jit_rows
+@jit_rows
 def _row_finite(b: NDArray[np.float64], i: int) -> bool:
     for j in range(B.STATUS):  # noqa: SIM110 (numba compiles no generator expressions)
         if not math.isfinite(b[i, j]):
@@ -164,7 +188,7 @@ def _row_finite(b: NDArray[np.float64], i: int) -> bool:
     return True
 
 
-@_jit_inline
+@jit_inline
 def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     """The episode-end rule, and row i's reward and infos; returns whether its episode ended.
 
@@ -217,7 +241,7 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
 
 
 # ----- an episode's start ----------------------------------------------------------------------
-@_jit_inline
+@jit_inline
 def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     """Start an episode in row st.rows[k] from its draws, overrides, torus and torque bound; False
     (the row unchanged) when the torus would start touching the bottom."""
@@ -279,7 +303,7 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     return True
 
 
-@_jit
+@jit
 def _tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, float, float, float]:
     """q = q_z(azimuth) (x) q_y(tilt) (x) q_z(spin_angle) (kkgym.physics.state.quat_from_tilt)."""
     ca, sa = math.cos(0.5 * azimuth), math.sin(0.5 * azimuth)
@@ -289,6 +313,6 @@ def _tilt_quat(tilt: float, azimuth: float, spin_angle: float) -> tuple[float, f
     return (w * cs - z * ss, x * cs + y * ss, y * cs - x * ss, w * ss + z * cs)
 
 
-@_jit
+@jit
 def _pick(override: float, drawn: float) -> float:
     return drawn if math.isnan(override) else override

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from kkgym._jit import _jit_inline
+from kkgym._jit import jit_inline
 
 
 class S(enum.IntEnum):
@@ -96,8 +96,8 @@ def axis_cos(qw: Any, qx: Any, qy: Any, qz: Any) -> Any:
 
 
 #: :func:`rotation_rows` and :func:`axis_cos` for compiled code (inlined where they are called).
-rotation = _jit_inline(rotation_rows)
-axis_cosine = _jit_inline(axis_cos)
+rotation = jit_inline(rotation_rows)
+axis_cosine = jit_inline(axis_cos)
 
 
 def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:

@@ -105,7 +105,7 @@ class TaskSpec:
         for fn, what in ((self.reward, "reward"), (self.start, "start")):
             if fn is not None and not hasattr(fn, "py_func"):
                 raise ValueError(f"task {self.name!r}: {what} must be a numba-compiled function "
-                                 f"(decorated with kkgym._jit's _jit_inline), got {fn!r}")
+                                 f"(decorated with kkgym._jit's jit_inline), got {fn!r}")
         object.__setattr__(self, "fingerprint", _fingerprint(self))
 
     # ----- derived --------------------------------------------------------------------------------

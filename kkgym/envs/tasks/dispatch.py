@@ -51,18 +51,30 @@ def _spec(typ: TaskType) -> TaskSpec:
 
 def task_reward(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any,
                 terms: Any) -> None:
-    """The task's compiled ``reward`` (compiled code only; see kkgym.envs.tasks.base)."""
+    """The task's compiled ``reward`` (compiled code only).
+
+    Args:
+        task: the task (a TaskSpec, typed as its TaskType).
+        i, m, b, cfg, w, work, terms: the reward's (kkgym.envs.tasks.base.TaskSpec).
+    """
     raise NotImplementedError("task_reward is called from compiled code only")
 
 
 def task_start(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
-    """The task's compiled ``start``, if it has one (compiled code only)."""
+    """The task's compiled ``start``, if it has one (compiled code only).
+
+    Args:
+        task: the task (a TaskSpec, typed as its TaskType).
+        i, m, b, cfg, work: the start's (kkgym.envs.tasks.base.TaskSpec).
+    """
     raise NotImplementedError("task_start is called from compiled code only")
 
 
 @overload(task_reward, inline="always")
 def _task_reward(task: Any, i: Any, m: Any, b: Any, cfg: Any, w: Any, work: Any,
                  terms: Any) -> Any:
+    """The implementation of :func:`task_reward` for these argument types (numba types; the same
+    arguments): a call of the task's reward."""
     if not isinstance(task, TaskType):
         return None
     fn = _spec(task).reward
@@ -75,6 +87,8 @@ def _task_reward(task: Any, i: Any, m: Any, b: Any, cfg: Any, w: Any, work: Any,
 
 @overload(task_start, inline="always")
 def _task_start(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> Any:
+    """The implementation of :func:`task_start` for these argument types (numba types; the same
+    arguments): a call of the task's start, or nothing."""
     if not isinstance(task, TaskType):
         return None
     fn = _spec(task).start

@@ -20,7 +20,7 @@ import enum
 import math
 from typing import Any
 
-from kkgym._jit import _jit_inline
+from kkgym._jit import jit_inline
 from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks.base import EpisodeEnd, TaskSpec, Term
 from kkgym.physics.state import S
@@ -35,8 +35,19 @@ class T(enum.IntEnum):
     TERMINAL = 3
 
 
-@_jit_inline
+@jit_inline
 def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
+    """The land-flat terms of row i (the module docstring gives them).
+
+    Args:
+        i: the row.
+        m: its Motion after the step (kkgym.envs.tasks.base).
+        b: the batch buffer; the row's state is b[i, S.*].
+        cfg: the per-row settings (kkgym.envs.layout.Cfg).
+        w: the per-step terms' weights, in T's order.
+        work: the task's per-row state (none).
+        terms: out: the row's weighted terms of this step, in T's order.
+    """
     dt = cfg[i, Cfg.DT]
     wsc = cfg[i, Cfg.W_SCALE]
     w12 = (b[i, S.W1] * b[i, S.W1] + b[i, S.W2] * b[i, S.W2]) / (wsc * wsc)

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from kkgym._jit import _jit_inline
+from kkgym._jit import jit_inline
 from kkgym.envs.tasks.base import EpisodeEnd, Term
 
 #: Registration defaults of every regime task.
@@ -54,23 +54,31 @@ def terms(task_doc: str, regime_bonus: float = 10.0) -> tuple[Term, ...]:
     )
 
 
-@_jit_inline
+@jit_inline
 def tilt_term(w_tilt: float, tilt: float, dt: float) -> float:
     """The ``tilt`` term: a mild penalty past 45 degrees."""
     return -w_tilt * max(0.0, tilt - 0.25 * math.pi) * dt
 
 
-@_jit_inline
+@jit_inline
 def effort_term(w_effort: float, effort: float, dt: float) -> float:
     return -w_effort * effort * dt
 
 
-@_jit_inline
+@jit_inline
 def fluctuation(i: int, vx: float, vy: float, dt: float, work: Any,
                 col: int) -> tuple[float, float, float, float]:
-    """Update the running mean (over MEAN_S) of the horizontal velocity kept in work[i, col:col+2]
-    and return it with the fluctuation about it: (mx, my, fx, fy), m/s. A steady or slowly turning
-    glide has no fluctuation, so it cannot be mistaken for an oscillation."""
+    """Update the running mean (over MEAN_S) of the horizontal velocity and return it with the
+    fluctuation about it: (mx, my, fx, fy), m/s. A steady or slowly turning glide has no
+    fluctuation, so it cannot be mistaken for an oscillation.
+
+    Args:
+        i: the row.
+        vx, vy: its world horizontal velocity now, m/s.
+        dt: the control step, s.
+        work: the task's per-row state, holding the mean in work[i, col:col + 2].
+        col: where.
+    """
     am = dt / MEAN_S
     mx = (1.0 - am) * work[i, col] + am * vx
     my = (1.0 - am) * work[i, col + 1] + am * vy

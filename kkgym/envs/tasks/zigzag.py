@@ -17,7 +17,7 @@ import enum
 import math
 from typing import Any
 
-from kkgym._jit import _jit, _jit_inline
+from kkgym._jit import jit, jit_inline
 from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks import regime
 from kkgym.envs.tasks.base import TaskSpec
@@ -43,9 +43,17 @@ N_WORK = W.AXIS + 2
 AXIS_S = 30.0
 
 
-@_jit
+@jit
 def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float:
-    """The ``task`` term per second at horizontal velocity (vx, vy) m/s, weight wl."""
+    """The ``task`` term per second (updating the row's work columns).
+
+    Args:
+        i: the row.
+        vx, vy: its world horizontal velocity after the step, m/s.
+        cfg: the per-row settings (V_SCALE, DT).
+        wl: the term's weight.
+        work: the task's per-row state (W).
+    """
     vref = cfg[i, Cfg.V_SCALE]
     dt = cfg[i, Cfg.DT]
     mx, my, fx, fy = regime.fluctuation(i, vx, vy, dt, work, W.VMEAN)
@@ -67,16 +75,36 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
     return wl * (min(abs(along), 1.0) - min(abs(across), 1.0) - 0.5 * min(drift, 1.0))
 
 
-@_jit_inline
+@jit_inline
 def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
+    """The zigzag task's terms of row i: tilt and effort (kkgym.envs.tasks.regime) and its dense term.
+
+    Args:
+        i: the row.
+        m: its Motion after the step (kkgym.envs.tasks.base).
+        b: the batch buffer; the row's state is b[i, S.*].
+        cfg: the per-row settings (kkgym.envs.layout.Cfg).
+        w: the per-step terms' weights, in T's order.
+        work: the task's per-row state (W).
+        terms: out: the row's weighted terms of this step, in T's order.
+    """
     dt = cfg[i, Cfg.DT]
     terms[i, T.TILT] = regime.tilt_term(w[T.TILT], m.tilt, dt)
     terms[i, T.TASK] = dense(i, m.vx, m.vy, cfg, w[T.TASK], work) * dt
     terms[i, T.EFFORT] = regime.effort_term(w[T.EFFORT], m.effort, dt)
 
 
-@_jit_inline
+@jit_inline
 def start(i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
+    """Row i's work columns at the start of an episode.
+
+    Args:
+        i: the row.
+        m: the Motion of its initial state.
+        b: the batch buffer.
+        cfg: the per-row settings.
+        work: the task's per-row state (W), zeroed before this runs.
+    """
     work[i, W.VMEAN] = m.vx
     work[i, W.VMEAN + 1] = m.vy
 
