@@ -9,10 +9,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from kkgym.envs import core as C
-from kkgym.envs.config import OBS_DIM, V_SCALE, W_SCALE, EnvConfig, Range, Task
+from kkgym.envs.config import OBS_DIM, V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Range, Task
 from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
 from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
@@ -77,6 +77,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     With domain randomization, Γ, ε = d/D and D are drawn uniformly from their ranges at every reset.
     ``reset(options=...)`` can set any of: ``tilt_deg``, ``azimuth_deg``, ``spin_angle_deg``,
     ``omega`` (3, rad/s), ``velocity`` (3, m/s), ``height`` (m), ``params`` (a TorusParams).
+    Mid-episode, ``set_state(state)`` re-seats the torus at a given state (13,) and keeps the
+    episode's time, step count and disturbance (used by the twin runs of Lyapunov exponents).
 
     ## Episode End
 
@@ -252,6 +254,77 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         from kkgym.envs.regime_info import classify_path
 
         return classify_path(np.asarray(self._path), self.config.control_dt, self._engine.params[0].D)
+
+    def set_state(self, state: ArrayLike) -> ObsType:
+        """Re-seat the torus mid-episode at ``state`` (13,), as :attr:`state` returns it: U (m/s),
+        Ω (rad/s), q = (w, x, y, z) body -> world, position (m). Like Gymnasium MuJoCo's
+        ``set_state``; twin runs for Lyapunov exponents (:func:`kkgym.regimes.lyapunov_exponent`)
+        use it to renormalise a perturbed copy.
+
+        Kept: the episode's time, step count, torus, torque bound, disturbance torque, random
+        streams and reward bookkeeping; the last entry of :attr:`path` becomes the new state. The
+        quaternion is renormalised (unless unit to rounding: ``set_state(state)`` changes nothing,
+        bit for bit). Returns the observation of the new state without observation
+        noise: nothing is drawn, so a twin env stays in step with the original's random streams.
+
+        Raises:
+            RuntimeError: before ``reset()``, or after the episode ended.
+            ValueError: ``state`` is not 13 finite numbers; |q| differs from 1 by more than 1e-6;
+                the torus would touch the bottom; or |U|, the rotational energy or the height
+                exceed what the observation bounds allow at this time of the episode (they bound
+                every reachable state, so the observation stays inside ``observation_space``).
+        """
+        if self._needs_reset:
+            raise RuntimeError("call reset() before set_state(), and again after an episode ends")
+        try:
+            y = np.array(state, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"state must be 13 finite numbers, got {state!r}") from None
+        if y.shape != (N_STATE,) or not np.all(np.isfinite(y)):
+            raise ValueError(f"state must be 13 finite numbers (shape ({N_STATE},)), got {state!r}")
+        qn = float(np.linalg.norm(y[6:10]))
+        if abs(qn - 1.0) > 1e-6:
+            raise ValueError(f"state[6:10] must be a unit quaternion (|q| = 1 within 1e-6), got "
+                             f"|q| = {qn!r}")
+        if abs(qn - 1.0) > 1e-15:  # a state read from ``state`` is unit to rounding: kept as is
+            y[6:10] /= qn
+        e = self._engine
+        p = self.torus
+        t = e.buf[0, K.B_T].item()
+        a, alpha, ratio = self.config._bound_terms(p)
+        v_max = V0_BOUND + a * t
+        speed = float(np.linalg.norm(y[0:3]))
+        if speed > v_max * (1.0 + 1e-9):
+            raise ValueError(f"state: |U| = {speed!r} m/s exceeds the observation bound "
+                             f"{v_max!r} m/s at t = {t!r} s; valid range [0, {v_max!r}]")
+        # The bound on |Omega| follows from the rotational energy (EnvConfig.observation_bounds):
+        # a state within it stays within it for the rest of the episode.
+        i_min = min(p.I1, p.I3)
+        w_energy = math.sqrt((p.I1 * (y[3] ** 2 + y[4] ** 2) + p.I3 * y[5] ** 2) / i_min)
+        w_max = math.sqrt(ratio) * self.config.omega0_bound + alpha * t
+        if w_energy > w_max * (1.0 + 1e-9):
+            raise ValueError(f"state: the rotational energy gives sqrt(2 E / I_min) = {w_energy!r} "
+                             f"rad/s, beyond the observation bound {w_max!r} rad/s at t = {t!r} s")
+        z_max = self.config.release_height + V0_BOUND * t + 0.5 * a * t * t
+        if y[12] > z_max * (1.0 + 1e-9):
+            raise ValueError(f"state: height {y[12]!r} m exceeds the observation bound {z_max!r} m "
+                             f"at t = {t!r} s")
+        c = float(K.clearance(y, e.buf[0, K.B_P:]))
+        if not c > 0.0:
+            raise ValueError(f"state puts the lowest point of the torus at {c!r} m, at or below the "
+                             f"bottom; valid: clearance > 0")
+        e.buf[0, :N_STATE] = y
+        quiet = e.cfg[0:1].copy()
+        quiet[0, C.C_NOISE] = 0.0
+        C._observe_row(e.buf, 0, quiet, e.rng, e.obs)
+        vx, vy = C._world_hvel(e.buf, 0)
+        e.diag[0, C.D_TILT] = math.acos(C._tilt_cos(e.buf, 0))
+        e.diag[0, C.D_CLEARANCE] = c
+        e.diag[0, C.D_SPEED] = speed
+        e.diag[0, C.D_HSPEED] = math.hypot(vx, vy)
+        if self._path:
+            self._path[-1] = y.copy()
+        return e.obs[0].copy()
 
     # ----- accessors ----------------------------------------------------------------------------
     @property
