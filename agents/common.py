@@ -351,6 +351,12 @@ class SB3Controller:
         norm = load_vecnormalize_stats(vn_path) if vn_path else None
         return cls(model, norm, name=f"{a.value}:{path}")
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> SB3Controller:
+        # A copy shares the model and the statistics: predict reads them and changes neither (the
+        # statistics are frozen at load), so copies act alike, as the twin runs of
+        # kkgym.regimes.lyapunov_exponents need; torch cannot deep-copy a loaded policy anyway.
+        return SB3Controller(self.model, self.obs_normalizer, self.name, self.torch_threads)
+
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[NDArray[np.float32], Any]:
         obs = np.asarray(observation, dtype=np.float32)

@@ -16,20 +16,36 @@ from kkgym.regimes.classifier import (
     per_class_recall,
     zero_one_test,
 )
+from kkgym.regimes.lyapunov import (
+    EuclideanMetric,
+    LyapunovResult,
+    StateMetric,
+    TorusMetric,
+    lyapunov_exponent,
+    lyapunov_exponents,
+    median_interval,
+)
 from kkgym.regimes.synthetic import make_labelled_set, make_one
 
 __all__ = [
     "ClassificationResult",
+    "EuclideanMetric",
+    "LyapunovResult",
     "Regime",
     "RegimeFeatures",
+    "StateMetric",
     "Thresholds",
+    "TorusMetric",
     "Trajectory",
     "classify",
     "confusion",
     "features",
     "format_confusion",
+    "lyapunov_exponent",
+    "lyapunov_exponents",
     "make_labelled_set",
     "make_one",
+    "median_interval",
     "per_class_recall",
     "zero_one_test",
 ]
