@@ -235,6 +235,9 @@ class RegimeFeatures:
         dominant_frequency: |f| of the strongest line of the lateral-velocity spectrum, Hz.
         mean_frequency: mean |f| of the spectrum of u weighted by its power, Hz: the frequency
             scale of the lateral velocity (sets the 0-1 test's subsampling).
+        bandwidth: standard deviation of |f| about ``mean_frequency`` under the same weights, Hz:
+            about the spectral resolution (1 / duration) for a periodic path, a sizeable fraction
+            of ``mean_frequency`` for a broadband one.
         oscillation_frequency: mean |f| weighted by the power of the lateral displacement
             (velocity power / (2 pi f)^2), Hz: the frequency of the swings of the path.
         cycles: oscillation_frequency * duration, the number of lateral swings in the record.
@@ -264,6 +267,7 @@ class RegimeFeatures:
     rotation_steadiness: float
     dominant_frequency: float
     mean_frequency: float
+    bandwidth: float
     oscillation_frequency: float
     cycles: float
     broadband_fraction: float
@@ -313,6 +317,10 @@ class Thresholds:
         vertical_excursion: lateral excursion below this (in D) ...
         vertical_velocity_ratio: ... and lateral velocity amplitude below this fraction of the mean
             speed -> VERTICAL.
+        min_amplitude: lateral motion whose amplitude about a slow drift
+            (``oscillation_excursion``) stays below this (in D) is no regime: VERTICAL if the path
+            is straight within ``vertical_excursion``, else UNDETERMINED (a curved glide). It also
+            has to be reached in every window of :func:`classify_sustained`.
         min_cycles: fewer lateral oscillations than this in the record -> UNDETERMINED (an
             oscillation cannot be told from a drift), -.
         chaos_k: 0-1 test K at or above this ...
@@ -324,6 +332,12 @@ class Thresholds:
         zigzag_planarity: planarity at or below this -> ZIGZAG.
         fallback_min_score: when no rule fires, the best fallback score must reach this, or the
             result is UNDETERMINED (no weak guess).
+        sustain_ratio: :func:`classify_sustained` only: the lateral amplitude of the last window
+            over the largest window's must reach this, or the motion decays and is not sustained
+            (chaotic motion may wax and wane between windows; what matters is what persists).
+        window_bandwidth_ratio: :func:`classify_sustained` only: a window of a CHAOTIC record
+            must keep at least this share of the whole record's ``bandwidth`` (a narrow line whose
+            frequency drifts from window to window, a chirp, is broad only over the whole record).
     """
 
     min_samples: int = 64
@@ -339,6 +353,9 @@ class Thresholds:
     helical_planarity: float = 0.3
     zigzag_planarity: float = 0.3
     fallback_min_score: float = 0.5
+    min_amplitude: float = 0.25
+    sustain_ratio: float = 0.5
+    window_bandwidth_ratio: float = 0.35
 
     def __post_init__(self) -> None:
         _check_count("min_samples", self.min_samples, 16)
@@ -349,6 +366,7 @@ class Thresholds:
             "vertical_velocity_ratio",
             "min_cycles",
             "helical_min_turns",
+            "min_amplitude",
         ):
             _check_positive(name, getattr(self, name))
         for name in (
@@ -358,6 +376,8 @@ class Thresholds:
             "helical_planarity",
             "zigzag_planarity",
             "fallback_min_score",
+            "sustain_ratio",
+            "window_bandwidth_ratio",
         ):
             _check_fraction(name, getattr(self, name), open_low=True)
         if self.zigzag_planarity > self.helical_planarity:
@@ -535,6 +555,7 @@ def features(traj: Trajectory) -> RegimeFeatures:
         "rotation_steadiness": _NAN,
         "dominant_frequency": _NAN,
         "mean_frequency": _NAN,
+        "bandwidth": _NAN,
         "oscillation_frequency": _NAN,
         "cycles": _NAN,
         "broadband_fraction": _NAN,
@@ -606,6 +627,7 @@ def features(traj: Trajectory) -> RegimeFeatures:
     dominant_frequency = float(abs(freq[int(np.argmax(power))]))
     absf = np.abs(freq)
     mean_frequency = float(absf @ power / total)
+    bandwidth = float(math.sqrt(max(((absf - mean_frequency) ** 2) @ power / total, 0.0)))
     # Weighting by the displacement spectrum instead counts the swings of the path, and is not
     # inflated by harmonics or by a noise floor in the velocity.
     rho = resid_pos[:, 0] + 1j * resid_pos[:, 1]
@@ -644,6 +666,7 @@ def features(traj: Trajectory) -> RegimeFeatures:
         rotation_steadiness=rotation_steadiness,
         dominant_frequency=dominant_frequency,
         mean_frequency=mean_frequency,
+        bandwidth=bandwidth,
         oscillation_frequency=oscillation_frequency,
         cycles=cycles,
         broadband_fraction=broadband_fraction,
@@ -678,8 +701,9 @@ def classify(traj: Trajectory, thresholds: Thresholds | None = None) -> Classifi
     2. TUMBLING if the body axis reverses relative to the vertical ``min_flips`` times or more.
     3. VERTICAL if the lateral excursion about a straight line and the lateral velocity
        amplitude are both small.
-    4. UNDETERMINED if they are both small about a slow (cubic) drift instead: a curved glide
-       with no oscillation.
+    4. Below ``min_amplitude`` (the lateral amplitude about a slow cubic drift): VERTICAL if the
+       path is straight within ``vertical_excursion`` (jitter or noise on a straight fall), else
+       UNDETERMINED (a curved glide with no oscillation). Motion this small is no regime.
     5. CHAOTIC if the 0-1 test gives K >= ``chaos_k`` and the spectrum is broadband; if the
        spectrum is broadband but the record is too short for the 0-1 test: UNDETERMINED.
     6. UNDETERMINED if the record holds fewer than ``min_cycles`` lateral swings.
@@ -720,14 +744,19 @@ def classify(traj: Trajectory, thresholds: Thresholds | None = None) -> Classifi
             f"lateral velocity ratio {f.lateral_velocity_ratio:.3g} < "
             f"{th.vertical_velocity_ratio:g}",
         )
-    if (
-        f.oscillation_excursion < th.vertical_excursion
-        and f.oscillation_velocity_ratio < th.vertical_velocity_ratio
-    ):
+    if not f.oscillation_excursion >= th.min_amplitude:
+        if f.lateral_excursion < th.vertical_excursion:
+            return result(
+                Regime.VERTICAL,
+                f"lateral motion {f.oscillation_excursion:.3g} D < min_amplitude="
+                f"{th.min_amplitude:g} D on a straight path ({f.lateral_excursion:.3g} D < "
+                f"{th.vertical_excursion:g} D): jitter, not a regime",
+            )
         return result(
             Regime.UNDETERMINED,
             f"curved glide: lateral excursion {f.lateral_excursion:.3g} D about a straight line "
-            f"but only {f.oscillation_excursion:.3g} D about a slow (cubic) drift, no oscillation",
+            f"but only {f.oscillation_excursion:.3g} D < min_amplitude={th.min_amplitude:g} D "
+            f"about a slow (cubic) drift, no oscillation",
         )
     broadband = f.broadband_fraction >= th.chaos_broadband
     if broadband and math.isnan(f.chaos_k):
@@ -775,6 +804,176 @@ def classify(traj: Trajectory, thresholds: Thresholds | None = None) -> Classifi
             f"no rule fired and no fallback score reaches {th.fallback_min_score:g} ({listed})",
         )
     return result(best, f"no rule fired; closest by fallback scores ({listed})")
+
+
+# ----- sustained verdicts -----------------------------------------------------------------------
+
+#: Number of consecutive windows :func:`classify_sustained` splits a record into by default: each
+#: third of the record after its transient.
+N_WINDOWS = 3
+
+
+@dataclass(frozen=True)
+class SustainedResult:
+    """Outcome of :func:`classify_sustained`.
+
+    Attributes:
+        regime: the regime that holds in every window (VERTICAL also when the lateral motion died
+            out and the last two windows are straight falls), else UNDETERMINED.
+        reason: one line: the rule that decided and, for a refusal, the first window that
+            disagrees and why.
+        whole: :func:`classify` of the whole record after the transient.
+        windows: :func:`classify` of each window, in time order.
+        edges: (n_windows + 1,) window boundaries, s (the samples with edges[k] <= t <= edges[k+1]
+            make window k).
+    """
+
+    regime: Regime
+    reason: str
+    whole: ClassificationResult
+    windows: tuple[ClassificationResult, ...]
+    edges: FloatArray
+
+    @property
+    def window_regimes(self) -> tuple[Regime, ...]:
+        """Each window's own verdict."""
+        return tuple(w.regime for w in self.windows)
+
+
+def _steady_rotation(f: RegimeFeatures, th: Thresholds, min_turns: float) -> bool:
+    """The lateral velocity turns steadily one way (HELICAL's criteria, with ``min_turns``)."""
+    return (
+        abs(f.turns) >= min_turns
+        and f.rotation_steadiness >= th.helical_steadiness
+        and f.planarity >= th.helical_planarity
+    )
+
+
+def _window_disagrees(
+    regime: Regime, w: ClassificationResult, whole: RegimeFeatures, th: Thresholds
+) -> str | None:
+    """Why window ``w`` does not show ``regime`` (the whole record's), or None if it does.
+
+    A window is a third of the record: a rule that needs more than it holds (two swings, ten mean
+    periods for the 0-1 test) is replaced by the regime's signature that the window can show."""
+    f = w.features
+    if regime is Regime.TUMBLING:
+        return None if f.flips >= 1 else "the body does not turn over"
+    if regime is Regime.VERTICAL or regime is Regime.UNDETERMINED:
+        return None if w.regime is regime else f"{w.regime.value} ({w.reason})"
+    # lateral regimes: the motion must be there, and be lateral motion
+    if not f.oscillation_excursion >= th.min_amplitude:
+        return (f"lateral motion {f.oscillation_excursion:.3g} D < min_amplitude="
+                f"{th.min_amplitude:g} D")
+    if w.regime in (Regime.VERTICAL, Regime.TUMBLING):
+        return f"{w.regime.value} ({w.reason})"
+    few_swings = not f.cycles >= th.min_cycles
+    if regime is Regime.ZIGZAG:
+        if w.regime is Regime.ZIGZAG or (few_swings and f.planarity <= th.zigzag_planarity):
+            return None
+        return f"{w.regime.value}, not a planar swing ({w.reason})"
+    if regime is Regime.HELICAL:
+        same_sense = math.copysign(1.0, f.turns) == math.copysign(1.0, whole.turns)
+        if same_sense and (w.regime is Regime.HELICAL or (few_swings and _steady_rotation(f, th, 1.0))):
+            return None
+        return f"{w.regime.value}, not a steady rotation in the record's sense ({w.reason})"
+    # CHAOTIC: the 0-1 test where the window is long enough for it, and the whole record's broad
+    # band in each window (not made by a line drifting from window to window). A steady sense of
+    # rotation says nothing here: Lorenz (x, y) paths turn one way round both lobes.
+    if not math.isnan(f.chaos_k) and f.chaos_k < th.chaos_k:
+        return f"0-1 test K = {f.chaos_k:.2f} < {th.chaos_k:g}: regular in this window"
+    if not f.bandwidth >= th.window_bandwidth_ratio * whole.bandwidth:
+        return (f"bandwidth {f.bandwidth:.3g} Hz < {th.window_bandwidth_ratio:g} x the record's "
+                f"{whole.bandwidth:.3g} Hz: the band comes from a drift between windows")
+    return None
+
+
+def classify_sustained(
+    traj: Trajectory,
+    thresholds: Thresholds | None = None,
+    *,
+    transient: float = 0.0,
+    n_windows: int = N_WINDOWS,
+) -> SustainedResult:
+    """The regime that persists: the verdict on the record after its first ``transient`` seconds
+    must hold in each of ``n_windows`` consecutive windows of equal length (thirds by default).
+
+    The record after the transient is classified as a whole (:func:`classify`), then every window
+    must show that regime (``docs/regimes.md``, "Sustained verdicts"):
+
+    - a lateral regime (ZIGZAG, HELICAL, CHAOTIC) needs lateral motion of at least
+      ``min_amplitude`` D in every window, and the last window's amplitude must be at least
+      ``sustain_ratio`` of the largest window's (no decay);
+    - ZIGZAG, HELICAL: each window is classified so, or holds too few swings for the cycle rule
+      but is planar (ZIGZAG) or turns steadily in the record's sense (HELICAL);
+    - CHAOTIC: each window's 0-1 test, where the window is long enough for it, gives
+      K >= ``chaos_k``, and each window keeps ``window_bandwidth_ratio`` of the record's
+      bandwidth (a chirp is broadband only as a whole);
+    - VERTICAL: every window is VERTICAL; TUMBLING: the body turns over in every window.
+
+    Otherwise the result is UNDETERMINED, except that when the record moved (its amplitude as a
+    whole reaches ``min_amplitude``) and the last two windows are VERTICAL, the regime that
+    persists is VERTICAL (the lateral motion died out). So a transient, a decaying or a changing
+    motion never gets the label of its transient.
+
+    Args:
+        traj: the trajectory.
+        thresholds: decision thresholds; default ``Thresholds()``.
+        transient: seconds dropped from the start (a fall from rest: 5 s for the default torus),
+            >= 0.
+        n_windows: number of windows, >= 2.
+    """
+    th = Thresholds() if thresholds is None else thresholds
+    if not isinstance(th, Thresholds):
+        raise ValueError(f"thresholds must be a Thresholds instance, got {type(th).__name__}")
+    if isinstance(transient, bool) or not isinstance(transient, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(transient) or transient < 0.0:
+        raise ValueError(f"transient must be a finite number of seconds >= 0, got {transient!r}")
+    _check_count("n_windows", n_windows, 2)
+    rec = traj.window(float(traj.t[0]) + float(transient)) if transient > 0.0 else traj
+    whole = classify(rec, th)
+    edges = np.linspace(float(rec.t[0]), float(rec.t[-1]), int(n_windows) + 1)
+    windows = tuple(classify(_window_or_empty(rec, edges[k], edges[k + 1]), th)
+                    for k in range(int(n_windows)))
+    regime = whole.regime
+
+    def out(r: Regime, reason: str) -> SustainedResult:
+        return SustainedResult(regime=r, reason=reason, whole=whole, windows=windows, edges=edges)
+
+    def persisting_vertical(why: str) -> SustainedResult:
+        # only motion that died out: a curved glide (no lateral motion to begin with) stays
+        # undetermined even if its windows, each nearly straight, are vertical
+        moved = whole.features.oscillation_excursion >= th.min_amplitude
+        if moved and all(w.regime is Regime.VERTICAL for w in windows[-2:]):
+            return out(Regime.VERTICAL, f"the lateral motion died out: the last two windows are "
+                                        f"vertical ({why})")
+        return out(Regime.UNDETERMINED, why)
+
+    if regime is Regime.UNDETERMINED:
+        return persisting_vertical(f"the record as a whole is undetermined: {whole.reason}")
+    for k, w in enumerate(windows):
+        why = _window_disagrees(regime, w, whole.features, th)
+        if why is not None:
+            return persisting_vertical(f"{regime.value} as a whole, but not in window {k + 1} of "
+                                       f"{len(windows)}: {why}")
+    if regime in (Regime.ZIGZAG, Regime.HELICAL, Regime.CHAOTIC):
+        amps = [w.features.oscillation_excursion for w in windows]
+        if amps[-1] < th.sustain_ratio * max(amps):
+            return persisting_vertical(
+                f"{regime.value} in every window, but the motion decays: window amplitudes "
+                f"{', '.join(f'{a:.2g}' for a in amps)} D (last / largest < sustain_ratio="
+                f"{th.sustain_ratio:g})")
+    return out(regime, f"{regime.value} in each of {len(windows)} windows; as a whole: "
+                       f"{whole.reason}")
+
+
+def _window_or_empty(traj: Trajectory, t0: float, t1: float) -> Trajectory:
+    """The samples in [t0, t1]; a window this short that it holds none gets the nearest sample."""
+    keep = (traj.t >= t0) & (traj.t <= t1)
+    if keep.any():
+        return traj.window(t0, t1)
+    k = int(np.argmin(np.abs(traj.t - t0)))
+    return traj.window(float(traj.t[k]), float(traj.t[k]))
 
 
 # ----- evaluation helpers -----------------------------------------------------------------------

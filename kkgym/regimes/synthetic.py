@@ -554,3 +554,154 @@ def make_labelled_set(n_per_class: int, seed: int) -> list[tuple[Trajectory, Reg
         for k in range(int(n_per_class)):
             out.append((make_one(regime, k % _SUBTYPES[regime], rng), regime))
     return out
+
+
+# ----- paths that earned a regime they do not have (issue 14) -------------------------------------
+# Each is a fall sampled like a regime task's episode (60 s at 20 Hz, the default torus's D and
+# descent speed); the first TRANSIENT_S seconds stand for the release transient that
+# classify_sustained(..., transient=TRANSIENT_S) drops.
+
+#: Sampling of the failure paths: a regime task's control step, s; record length, s; the dropped
+#: release transient, s; the default torus's diameter, m, and settled descent speed, m/s.
+FAILURE_DT = 0.05
+FAILURE_DURATION = 60.0
+FAILURE_TRANSIENT = 5.0
+FAILURE_D = 0.05
+FAILURE_DESCENT = 0.16
+
+
+def _failure_path(h: FloatArray, dh: FloatArray, t: FloatArray,
+                  rng: np.random.Generator) -> Trajectory:
+    """A fall at FAILURE_DESCENT with horizontal position h and velocity dh (T, 2), the body
+    leaning up to 10 degrees into its lateral motion."""
+    z = 10.0 - FAILURE_DESCENT * t
+    quat = _orientation_following(rng, t, dh, 10.0)
+    return Trajectory(t=t, position=np.column_stack([h, z]),
+                      velocity=np.column_stack([dh, np.full_like(t, -FAILURE_DESCENT)]),
+                      quat=quat, D=FAILURE_D)
+
+
+def _failure_time() -> FloatArray:
+    return np.arange(0.0, FAILURE_DURATION + 0.5 * FAILURE_DT, FAILURE_DT)
+
+
+def chirped_decaying_spiral(rng: np.random.Generator, decay_s: float | None = 15.0) -> Trajectory:
+    """What the first chaotic PPO policy made: a counter-clockwise spiral whose turning frequency
+    sweeps up from 0.3 to 2.5 Hz, faster and faster (f - 0.3 Hz grows as t^2: a spin-up), while
+    its radius decays from 1 D (e-folding ``decay_s`` s; None: no decay). Over the whole record
+    the sweep smears its one line into a broad band (0-1 test K ~ 1)."""
+    t = _failure_time()
+    f0, f1, T = 0.3, 2.5, float(t[-1])
+    phase = 2.0 * math.pi * (f0 * t + (f1 - f0) * t**3 / (3.0 * T * T)) + rng.uniform(0, 2 * math.pi)
+    dphase = 2.0 * math.pi * (f0 + (f1 - f0) * (t / T) ** 2)
+    if decay_s is None:
+        r, dr = np.full_like(t, FAILURE_D), np.zeros_like(t)
+    else:
+        r = FAILURE_D * np.exp(-t / decay_s)
+        dr = -r / decay_s
+    e = np.column_stack([np.cos(phase), np.sin(phase)])
+    n = np.column_stack([-np.sin(phase), np.cos(phase)])
+    return _failure_path(r[:, None] * e, dr[:, None] * e + (r * dphase)[:, None] * n, t, rng)
+
+
+def _swing(t: FloatArray, amplitude: float, t0: float, period: float,
+           one_sided: bool) -> tuple[FloatArray, FloatArray]:
+    """A swing along x of ``amplitude`` m starting at t0 (s): one full sine period (out to
+    +amplitude, back, out to -amplitude, back) or one half (out and back on one side), then
+    nothing (the position is continuous, the velocity jumps at the ends)."""
+    span = 0.5 * period if one_sided else period
+    inside = (t > t0) & (t < t0 + span)
+    w = 2.0 * math.pi / period
+    x = np.where(inside, amplitude * np.sin(w * (t - t0)), 0.0)
+    dx = np.where(inside, amplitude * w * np.cos(w * (t - t0)), 0.0)
+    return x, dx
+
+
+def single_swing(rng: np.random.Generator, one_sided: bool = False) -> Trajectory:
+    """A single +-5 D swing (8 s, right after the transient) then a straight vertical fall; with
+    ``one_sided`` one 5 D excursion to one side and back."""
+    t = _failure_time()
+    x, dx = _swing(t, 5.0 * FAILURE_D, FAILURE_TRANSIENT + 1.0, 8.0, one_sided)
+    h = np.column_stack([x, np.zeros_like(x)])
+    dh = np.column_stack([dx, np.zeros_like(dx)])
+    return _failure_path(h, dh, t, rng)
+
+
+def noisy_vertical_fall(rng: np.random.Generator, sigma: float = 0.1) -> Trajectory:
+    """A straight vertical fall whose horizontal positions carry white noise of ``sigma`` D
+    (a measured track), velocities by central differences."""
+    t = _failure_time()
+    h = sigma * FAILURE_D * rng.standard_normal((t.size, 2))
+    dh = np.gradient(h, t, axis=0)
+    return _failure_path(h, dh, t, rng)
+
+
+def slanted_glide(rng: np.random.Generator) -> Trajectory:
+    """A straight oblique glide: steady horizontal velocity of 0.5 times the descent speed."""
+    t = _failure_time()
+    heading = float(rng.uniform(0.0, 2.0 * math.pi))
+    v = 0.5 * FAILURE_DESCENT * np.array([math.cos(heading), math.sin(heading)])
+    return _failure_path(np.outer(t, v), np.tile(v, (t.size, 1)), t, rng)
+
+
+def transient_then_vertical(rng: np.random.Generator) -> Trajectory:
+    """A zigzag of 3 D at 0.3 Hz from release that dies out (e-folding 8 s, so it outlasts the
+    5 s transient), then a straight vertical fall."""
+    t = _failure_time()
+    w = 2.0 * math.pi * 0.3
+    env = 3.0 * FAILURE_D * np.exp(-t / 8.0)
+    x = env * np.sin(w * t)
+    dx = env * (w * np.cos(w * t) - np.sin(w * t) / 8.0)
+    return _failure_path(np.column_stack([x, 0 * x]), np.column_stack([dx, 0 * dx]), t, rng)
+
+
+def quasi_periodic(rng: np.random.Generator, planar: bool = True) -> Trajectory:
+    """Two incommensurate frequencies, 0.25 Hz and 0.25 golden-ratio Hz (0.40 Hz), of 1 D and
+    0.7 D: along one line (``planar``, a beating zigzag), or as two circles of opposite senses
+    (loops). Regular, not chaotic: its spectrum is two lines."""
+    t = _failure_time()
+    golden = 0.5 * (1.0 + math.sqrt(5.0))
+    w1, w2 = 2.0 * math.pi * 0.25, 2.0 * math.pi * 0.25 * golden
+    a1, a2 = FAILURE_D, 0.7 * FAILURE_D
+    p1, p2 = rng.uniform(0.0, 2.0 * math.pi, 2)
+    if planar:
+        x = a1 * np.sin(w1 * t + p1) + a2 * np.sin(w2 * t + p2)
+        dx = a1 * w1 * np.cos(w1 * t + p1) + a2 * w2 * np.cos(w2 * t + p2)
+        heading = float(rng.uniform(0.0, 2.0 * math.pi))
+        e = np.array([math.cos(heading), math.sin(heading)])
+        return _failure_path(np.outer(x, e), np.outer(dx, e), t, rng)
+    h = a1 * np.column_stack([np.cos(w1 * t + p1), np.sin(w1 * t + p1)]) \
+        + a2 * np.column_stack([np.cos(-w2 * t + p2), np.sin(-w2 * t + p2)])
+    dh = a1 * w1 * np.column_stack([-np.sin(w1 * t + p1), np.cos(w1 * t + p1)]) \
+        - a2 * w2 * np.column_stack([-np.sin(-w2 * t + p2), np.cos(-w2 * t + p2)])
+    return _failure_path(h, dh, t, rng)
+
+
+def sustained_chaos(rng: np.random.Generator) -> Trajectory:
+    """A genuinely chaotic fall for comparison: the horizontal velocity is the Lorenz (x, y)
+    (rho 28-35, on the attractor), mean lateral period 1-1.5 s, rms lateral speed 0.5 of the
+    descent speed, the position its exact integral; sustained over the whole record."""
+    t = _failure_time()
+    tau = float(rng.uniform(1.0, 1.5)) / LORENZ_PERIOD  # s per Lorenz time unit
+    y, dy = _lorenz(rng, t / tau)
+    sig = y[:, :2]
+    scale = 0.5 * FAILURE_DESCENT / float(np.sqrt((sig ** 2).sum(axis=1).mean()))
+    dh = scale * sig
+    dv = scale * dy[:, :2] / tau
+    inc = 0.5 * FAILURE_DT * (dh[1:] + dh[:-1]) + FAILURE_DT ** 2 / 12.0 * (dv[:-1] - dv[1:])
+    h = np.vstack([np.zeros(2), np.cumsum(inc, axis=0)])
+    return _failure_path(h, dh, t, rng)
+
+
+#: The paths of issue 14, by name: each earned (or could earn) a regime it does not have. None is
+#: chaotic; :func:`sustained_chaos` is the chaotic path they must rank below.
+FAILURE_PATHS: dict[str, Callable[[np.random.Generator], Trajectory]] = {
+    "chirped decaying spiral": chirped_decaying_spiral,
+    "single swing": single_swing,
+    "one-sided swing": lambda rng: single_swing(rng, one_sided=True),
+    "noise on a vertical fall": noisy_vertical_fall,
+    "slanted straight glide": slanted_glide,
+    "transient then vertical fall": transient_then_vertical,
+    "quasi-periodic (planar)": quasi_periodic,
+    "quasi-periodic (loops)": lambda rng: quasi_periodic(rng, planar=False),
+}
