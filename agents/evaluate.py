@@ -43,11 +43,16 @@ from agents.common import (
     make_gym_vector_env,
     read_json,
 )
+from kkgym.regimes import LyapunovResult, lyapunov_exponents, median_interval
 
 #: Normal quantile of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 #: Largest batch the evaluator steps at once (episodes beyond it reuse finished rows).
 MAX_BATCH = 256
+#: Smallest Lyapunov exponent counted as chaos, 1/s: over the 55 s after a regime task's release
+#: transient, 0.05 /s is under three e-foldings, and a neutral direction whose separation grows
+#: algebraically (as t: log(60 / 5) / 55 s = 0.045 /s) gets this close. Zero torque: 0.005 /s.
+MIN_CHAOTIC_EXPONENT = 0.05
 #: The pretrained policies' table (README, manifest): held-out episodes, since training resets
 #: start at seeds 0..n_envs-1 and the periodic evaluations at 1_000_000.
 README_EPISODES = 200
@@ -58,12 +63,13 @@ README_END = "<!-- eval-table:end -->"
 #: The regime tasks' open-loop programs are the ones docs/regimes.md's spot checks found to give
 #: each regime on the bare torus (1 % T_g at 0.5 Hz about axis 1: zigzag; 0.5 % T_g turning in the
 #: world frame at 0.1 Hz: helical; Lorenz-driven at 0.05 % T_g); actions are fractions of 1 % T_g.
-#: The closed-loop inducers (zigzag_tilt, swing, chaotic_tilt) steer the tilt in the world frame.
+#: The closed-loop inducers (zigzag_tilt, swing, chaotic_tilt, chaotifying_tilt) steer the tilt in
+#: the world frame; chaotifying_tilt is the one whose chaos is the closed loop's (state feedback).
 TASK_HEURISTICS: dict[str, tuple[str, ...]] = {
     "land_flat": ("zero", "random", "pd"),
     "zigzag": ("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5", "zigzag_tilt", "swing"),
     "helical": ("zero", "random", "rotating:amplitude=0.5,frequency_hz=0.1,frame=world"),
-    "chaotic": ("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt"),
+    "chaotic": ("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt", "chaotifying_tilt"),
 }
 
 
@@ -89,6 +95,17 @@ class Episode:
     fall_time: float | None = None  # s
     regime: str | None = None
     numerical_error: bool = False
+    lyapunov: float | None = None  # 1/s, the episode's finite-time largest Lyapunov exponent
+    lyapunov_stderr: float | None = None  # 1/s
+
+    @property
+    def sensitive(self) -> bool:
+        """Whether the episode shows sensitive dependence: its Lyapunov exponent exceeds 0 by more
+        than 1.96 standard errors, and reaches MIN_CHAOTIC_EXPONENT."""
+        return (self.lyapunov is not None and self.lyapunov_stderr is not None
+                and math.isfinite(self.lyapunov) and math.isfinite(self.lyapunov_stderr)
+                and self.lyapunov - Z95 * self.lyapunov_stderr > 0.0
+                and self.lyapunov >= MIN_CHAOTIC_EXPONENT)
 
 
 def _info_at(infos: Mapping[str, Any], key: str, i: Any) -> Any:
@@ -181,6 +198,40 @@ def run_episodes(
     return out
 
 
+def lyapunov_env_factory(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Any:
+    """A function making single envs of ``env_id`` for the twin runs of
+    :func:`kkgym.regimes.lyapunov_exponents`: the task's dynamics, observations, episode length
+    and time limit, with the land-flat task's bookkeeping (no path record, no classification at
+    the end, which the twins do not need and which would cost more than their steps; the task
+    changes only rewards and infos)."""
+    kwargs, steps, native = env_construction(env_id, env_kwargs)
+    if not native:
+        import gymnasium as gym
+
+        return lambda: gym.make(env_id, **dict(env_kwargs or {}))
+    from gymnasium.wrappers import TimeLimit
+
+    from kkgym.envs import FallingTorusEnv
+
+    kwargs = {**kwargs, "task": "land_flat"}
+    return lambda: TimeLimit(FallingTorusEnv(**kwargs), steps) if steps else FallingTorusEnv(**kwargs)
+
+
+def measure_lyapunov(controller: Any, env_id: str, episodes: int, seed: int = 0,
+                     env_kwargs: Mapping[str, Any] | None = None) -> list[LyapunovResult]:
+    """The largest finite-time Lyapunov exponent of ``controller`` on episodes k = 0..episodes-1
+    (reset seeds ``seed + k``, as :func:`run_episodes`), by twin runs with renormalisation with the
+    defaults of :func:`kkgym.regimes.lyapunov_exponents` (perturbation 1e-4 of the torus's
+    gravitational scales, renormalised every 0.5 s, accumulated after the 5 s release transient),
+    MAX_BATCH episodes side by side."""
+    make_env = lyapunov_env_factory(env_id, env_kwargs)
+    out: list[LyapunovResult] = []
+    for lo in range(0, episodes, MAX_BATCH):
+        seeds = [seed + k for k in range(lo, min(episodes, lo + MAX_BATCH))]
+        out += lyapunov_exponents(controller, make_env, seeds)
+    return out
+
+
 def target_regime(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
     """The regime a task asks for (``"zigzag"`` for FallingTorusZigzag-v0), None for land-flat."""
     task = task_of(env_id, env_kwargs)
@@ -226,6 +277,23 @@ class Summary:
     return_mean: float
     return_std: float
     regimes: dict[str, float] = field(default_factory=dict)
+    #: Lyapunov exponents (1/s) of the episodes measured (NaN if none): their median and its
+    #: distribution-free 95 % interval, how many, and the share whose exponent exceeds 0 by more
+    #: than 1.96 of its standard error.
+    lyapunov_episodes: int = 0
+    lyapunov_median: float = math.nan
+    lyapunov_ci95: tuple[float, float] = (math.nan, math.nan)
+    lyapunov_positive_rate: float = math.nan
+    #: Chaotic task: the share of the measured episodes whose path is chaotic in every window AND
+    #: whose exponent is positive beyond its uncertainty (NaN elsewhere).
+    chaos_confirmed_rate: float = math.nan
+
+    @property
+    def induces_chaos(self) -> bool:
+        """Chaotic in every window in >= 90 % of the episodes, a median Lyapunov exponent of at
+        least MIN_CHAOTIC_EXPONENT and its 95 % interval above 0 (issue #14's targets)."""
+        return (self.regimes.get("chaotic", 0.0) >= 0.9 and math.isfinite(self.lyapunov_ci95[0])
+                and self.lyapunov_ci95[0] > 0.0 and self.lyapunov_median >= MIN_CHAOTIC_EXPONENT)
 
 
 def _stats(xs: Sequence[float | None]) -> tuple[float, float, float]:
@@ -244,6 +312,15 @@ def summarize(name: str, task: str, episodes: Sequence[Episode], seed: int) -> S
     fall = _stats([e.fall_time for e in episodes])
     rets = _stats([e.episode_return for e in episodes])
     counts = Counter(e.regime for e in episodes if e.regime)
+    measured = [e for e in episodes if e.lyapunov is not None and math.isfinite(e.lyapunov)]
+    lam_med, lam_lo, lam_hi = median_interval([e.lyapunov for e in measured])
+    m = len(measured)
+    lyap: dict[str, Any] = {
+        "lyapunov_episodes": m, "lyapunov_median": lam_med, "lyapunov_ci95": (lam_lo, lam_hi),
+        "lyapunov_positive_rate": sum(e.sensitive for e in measured) / m if m else math.nan,
+        "chaos_confirmed_rate": (sum(e.sensitive and e.regime == "chaotic" for e in measured) / m
+                                 if m and _target_or_none(task) == "chaotic" else math.nan),
+    }
     return Summary(
         controller=name, task=task, episodes=n, seed=seed,
         success_rate=k / n if n else math.nan, success_ci95=wilson_interval(k, n),
@@ -253,21 +330,41 @@ def summarize(name: str, task: str, episodes: Sequence[Episode], seed: int) -> S
         effort_mean=eff[0], effort_std=eff[1],
         fall_time_mean=fall[0], fall_time_std=fall[1],
         return_mean=rets[0], return_std=rets[1],
-        regimes={r: c / n for r, c in sorted(counts.items())},
+        regimes={r: c / n for r, c in sorted(counts.items())}, **lyap,
     )
+
+
+def _target_or_none(env_id: str) -> str | None:
+    try:
+        return target_regime(env_id)
+    except ValueError:  # not a registered id (a summary built by hand)
+        return None
 
 
 def _pm(m: float, s: float, digits: int) -> str:
     return "-" if math.isnan(m) else f"{m:.{digits}f} ± {s:.{digits}f}"
 
 
+def _lyapunov_cell(s: Summary) -> str:
+    if not s.lyapunov_episodes:
+        return "-"
+    lo, hi = s.lyapunov_ci95
+    return f"{s.lyapunov_median:.3f} [{lo:.3f}, {hi:.3f}]"
+
+
 def markdown_table(summaries: Sequence[Summary]) -> str:
     """One row per controller: success with its 95 % Wilson interval, landing figures, effort."""
     with_regimes = any(s.regimes for s in summaries)
+    with_lyapunov = any(s.lyapunov_episodes for s in summaries)
+    with_confirmed = any(math.isfinite(s.chaos_confirmed_rate) for s in summaries)
     head = ["controller", "success (95 % CI)", "tilt at landing °", "median tilt °",
             "landing speed m/s", "effort ⟨\\|a\\|²⟩", "fall time s", "return"]
     if with_regimes:
         head.append("regimes")
+    if with_lyapunov:
+        head.append("λ 1/s, median [95 % CI]")
+    if with_confirmed:
+        head.append("chaotic and λ > 0")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in summaries:
         lo, hi = s.success_ci95
@@ -283,14 +380,21 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
         ]
         if with_regimes:
             row.append(", ".join(f"{r} {100 * f:.0f} %" for r, f in s.regimes.items()) or "-")
+        if with_lyapunov:
+            row.append(_lyapunov_cell(s))
+        if with_confirmed:
+            c = s.chaos_confirmed_rate
+            row.append("-" if not math.isfinite(c) else f"{100 * c:.1f} %")
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
 def table_caption(task: str, episodes: int, seed: int) -> str:
     target = target_regime(task) if task in _registry() else None
-    what = (f"success: the path is classified `{target}`" if target else
-            "success: tilt ≤ 5° at contact")
+    what = (f"success: the path is classified `{target}` in each third after the 5 s release "
+            f"transient; λ: the closed loop's largest finite-time Lyapunov exponent (twin runs)"
+            + ("; chaotic and λ > 0: both on the same episode, λ beyond 1.96 standard errors"
+               if target == "chaotic" else "") if target else "success: tilt ≤ 5° at contact")
     return (f"**{task}**: {episodes} episodes per controller, reset seeds {seed}…"
             f"{seed + episodes - 1} (the same for every controller); {what}.")
 
@@ -353,7 +457,8 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
     if h is H.Heuristic.RANDOM:
         kwargs.setdefault("seed", seed)
     if h in (H.Heuristic.SINUSOIDAL, H.Heuristic.ROTATING, H.Heuristic.CHAOTIC,
-             H.Heuristic.ZIGZAG_TILT, H.Heuristic.SWING, H.Heuristic.CHAOTIC_TILT):
+             H.Heuristic.ZIGZAG_TILT, H.Heuristic.SWING, H.Heuristic.CHAOTIC_TILT,
+             H.Heuristic.CHAOTIFYING_TILT):
         kw, _, _ = env_construction(env_id, env_kwargs)
         kwargs.setdefault("control_dt", float(kw.get("control_dt", 0.025)))
     try:
@@ -403,11 +508,14 @@ class Evaluation:
         paths[1].write_text(json.dumps(_jsonable(self.to_json()), indent=2) + "\n")
         with paths[2].open("w", newline="") as f:
             w = csv.writer(f)
-            cols = [k for k in asdict(self.summaries[0]) if k not in ("success_ci95", "regimes")]
-            w.writerow([*cols, "success_ci95_low", "success_ci95_high", "regimes"])
+            pairs = ("success_ci95", "lyapunov_ci95", "regimes")
+            cols = [k for k in asdict(self.summaries[0]) if k not in pairs]
+            w.writerow([*cols, "success_ci95_low", "success_ci95_high", "lyapunov_ci95_low",
+                        "lyapunov_ci95_high", "regimes"])
             for s in self.summaries:
                 row = asdict(s)
-                w.writerow([row[c] for c in cols] + [*s.success_ci95, json.dumps(s.regimes)])
+                w.writerow([row[c] for c in cols] + [*s.success_ci95, *s.lyapunov_ci95,
+                                                     json.dumps(s.regimes)])
         with paths[3].open("w", newline="") as f:
             w = csv.writer(f)
             cols = list(Episode.__dataclass_fields__)
@@ -436,10 +544,21 @@ def evaluate_controllers(
     seed: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
     verbose: bool = False,
+    lyapunov_episodes: int | None = None,
 ) -> Evaluation:
     """Evaluate each controller (a name -> controller mapping, or specs for
-    :func:`make_controller`) on the same seeded episodes of ``env_id``."""
+    :func:`make_controller`) on the same seeded episodes of ``env_id``.
+
+    On a regime task the largest Lyapunov exponent is measured too (:func:`measure_lyapunov`),
+    on the first ``lyapunov_episodes`` episodes (default: all of them on a regime task, none on
+    land-flat; 0 turns it off)."""
     check_env_id(env_id)
+    if lyapunov_episodes is None:
+        lyapunov_episodes = episodes if target_regime(env_id, env_kwargs) else 0
+    if isinstance(lyapunov_episodes, bool) or not isinstance(lyapunov_episodes, (int, np.integer)) \
+            or not 0 <= lyapunov_episodes <= episodes:
+        raise ValueError(f"lyapunov_episodes must be an integer in [0, episodes={episodes}], got "
+                         f"{lyapunov_episodes!r}")
     if not isinstance(controllers, Mapping):
         specs = list(controllers)
         controllers = {label: make_controller(s, env_id, seed, env_kwargs)
@@ -447,11 +566,16 @@ def evaluate_controllers(
     summaries, records = [], {}
     for name, ctrl in controllers.items():
         eps = run_episodes(ctrl, env_id, episodes, seed, env_kwargs)
+        if lyapunov_episodes:
+            for e, r in zip(eps, measure_lyapunov(ctrl, env_id, int(lyapunov_episodes), seed,
+                                                  env_kwargs), strict=False):
+                e.lyapunov, e.lyapunov_stderr = r.exponent, r.stderr
         records[name] = eps
         summaries.append(summarize(name, env_id, eps, seed))
         if verbose:
             s = summaries[-1]
-            print(f"  {name}: success {100 * s.success_rate:.1f} %", file=sys.stderr)
+            lam = "" if not s.lyapunov_episodes else f", lambda {_lyapunov_cell(s)} /s"
+            print(f"  {name}: success {100 * s.success_rate:.1f} %{lam}", file=sys.stderr)
     return Evaluation(task=env_id, episodes=episodes, seed=seed,
                       env_kwargs=dict(env_kwargs or {}), summaries=summaries, records=records)
 
@@ -479,7 +603,7 @@ def load_pretrained(env_id: str = "FallingTorus-v0", algo: Algo | str = Algo.PPO
 
 
 def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
-                      verbose: bool = False) -> tuple[
+                      verbose: bool = False, lyapunov_episodes: int | None = None) -> tuple[
     str, list[Evaluation]
 ]:
     """Markdown evaluation tables of every pretrained policy beside its task's heuristics."""
@@ -500,12 +624,14 @@ def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
         for entry in entries:
             ctrls[f"{entry['algo']} (pretrained)"] = SB3Controller.load(
                 entry["algo"], pretrained_path(entry))
-        ev = evaluate_controllers(ctrls, env_id, episodes, seed, verbose=verbose)
+        ev = evaluate_controllers(ctrls, env_id, episodes, seed, verbose=verbose,
+                                  lyapunov_episodes=lyapunov_episodes)
         evals.append(ev)
         parts.append(ev.markdown())
     cmd = "python -m agents.evaluate --readme FILE" + (
         "" if (episodes, seed) == (README_EPISODES, README_SEED) else
-        f" --episodes {episodes} --seed {seed}")
+        f" --episodes {episodes} --seed {seed}") + (
+        "" if lyapunov_episodes is None else f" --lyapunov-episodes {lyapunov_episodes}")
     text = "\n\n".join(parts) + f"\n\n_Generated by `{cmd}`._"
     return text, evals
 
@@ -519,10 +645,11 @@ def replace_between_markers(text: str, table: str) -> str | None:
 
 
 def update_readme(path: str | Path, episodes: int = README_EPISODES, seed: int = README_SEED,
-                  verbose: bool = False) -> bool:
+                  verbose: bool = False, lyapunov_episodes: int | None = None) -> bool:
     """Regenerate the pretrained table in ``path`` between the markers. Returns False (and prints
     the table) when the file or the markers are missing."""
-    table, _ = pretrained_tables(episodes, seed, verbose=verbose)
+    table, _ = pretrained_tables(episodes, seed, verbose=verbose,
+                                 lyapunov_episodes=lyapunov_episodes)
     p = Path(path)
     text = p.read_text() if p.is_file() else None
     new = None if text is None else replace_between_markers(text, table)
@@ -653,6 +780,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"episode k is reset with seed + k (default 0; {README_SEED} with --readme)")
     p.add_argument("--env-kwargs", type=json.loads, default={},
                    help='JSON of env arguments, e.g. \'{"disturbance": 0.0}\'')
+    p.add_argument("--lyapunov-episodes", type=int, default=None, metavar="N",
+                   help="measure the largest Lyapunov exponent on the first N episodes (default: "
+                        "all of them on a regime task, none on land-flat; 0: off)")
     p.add_argument("--out", default=None, help="folder for evaluation.{md,json,csv}")
     p.add_argument("--readme", default=None, metavar="FILE",
                    help="regenerate the pretrained policies' table between the eval-table markers "
@@ -671,11 +801,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.readme:
             episodes = README_EPISODES if args.episodes is None else args.episodes
             seed = README_SEED if args.seed is None else args.seed
-            return 0 if update_readme(args.readme, episodes, seed, verbose=True) else 1
+            return 0 if update_readme(args.readme, episodes, seed, verbose=True,
+                                      lyapunov_episodes=args.lyapunov_episodes) else 1
         specs = args.controllers or list(TASK_HEURISTICS.get(task_of(args.task), ("zero",)))
         episodes = 100 if args.episodes is None else args.episodes
         ev = evaluate_controllers(specs, args.task, episodes, args.seed or 0, args.env_kwargs,
-                                  verbose=True)
+                                  verbose=True, lyapunov_episodes=args.lyapunov_episodes)
     except (ValueError, ImportError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -10,13 +10,16 @@ exactly like a trained policy.
 - :class:`SinusoidalTorque`, :class:`RotatingTorque`, :class:`ChaoticTorque`: open-loop torques that
   try to induce the zigzag, helical and chaotic path regimes. They depend on time only, so they keep a
   per-env step counter in ``state`` (an int64 array (N,)), restarted where ``episode_start`` is True.
-- :class:`ZigzagTilt`, :class:`SwingOscillator`, :class:`ChaoticTilt`: closed-loop regime inducers.
+- :class:`ZigzagTilt`, :class:`SwingOscillator`, :class:`ChaoticTilt`, :class:`ChaotifyingTilt`:
+  closed-loop regime inducers.
   They steer the symmetry axis to a tilt target given in the WORLD frame (read from obs[6:12]), with
   PD on the tilt error and spin damping, so the plane of the motion does not turn with the torus's
   spin as a body-fixed torque's does. ZigzagTilt swings the target through a sinusoid in a fixed
   vertical plane; SwingOscillator is time-free (the target opposes the observed horizontal velocity
   along a world axis, and the lag of the glide makes that a limit cycle); ChaoticTilt drives the
-  target with a Lorenz system integrated per env.
+  target with a Lorenz system integrated per env (open loop as far as the torus goes: its
+  perturbations do not grow); ChaotifyingTilt folds the measured horizontal velocity through a
+  sine (chaos of the closed loop itself, sensitive to the torus's state).
 
 Observation layout (see :class:`kkgym.envs.FallingTorusEnv`): obs[3:6] is the body angular velocity
 over 5 rad/s; obs[6:9] is the world vertical in body coordinates.
@@ -78,6 +81,7 @@ class Heuristic(enum.Enum):
     ZIGZAG_TILT = "zigzag_tilt"
     SWING = "swing"
     CHAOTIC_TILT = "chaotic_tilt"
+    CHAOTIFYING_TILT = "chaotifying_tilt"
 
 
 def _as_batch(observation: Any) -> tuple[NDArray[np.float32], bool]:
@@ -603,6 +607,37 @@ class ChaoticTilt(TiltTracker):
         raise NotImplementedError("ChaoticTilt keeps its Lorenz points in state; see _advance")
 
 
+class ChaotifyingTilt(TiltTracker):
+    """Chaos by state feedback (chaotification): the tilt target is a folded function of the
+    torus's own measured world horizontal velocity v (m/s),
+
+        h = sin(amplitude_deg) (sin(v_x / epsilon), sin(v_y / epsilon)),
+
+    steered by the :class:`TiltTracker` law. This is the anticontrol of Wang & Chen (Int. J.
+    Bifurcation Chaos 10, 2000): a bounded feedback u = A sin(x / epsilon) of a state x stretches
+    (gain A / epsilon) and folds (the sine) the closed loop's trajectories, so that an otherwise
+    regular system becomes chaotic. Here the loop is tilt -> glide -> lateral velocity -> tilt
+    target: a change of v by pi epsilon (2.4 cm/s) turns the target from one side to the other.
+
+    The torque is a function of the observation alone (no internal oscillator, no clock), so
+    perturbing the torus is what diverges: the largest Lyapunov exponent of the closed loop is
+    about 1.7 /s (``docs/baselines.md``), against ~0 for :class:`ChaoticTilt`, whose Lorenz
+    target ignores the torus. Defaults (14 deg, epsilon = 7.5 mm/s, chosen on seeds 5000-6199, not
+    the held-out ones): lateral motion of about 1 D with a broad band around 0.3 Hz.
+    """
+
+    def __init__(self, amplitude_deg: float = 14.0, epsilon: float = 0.0075, kp: float = 10.0,
+                 kd: float = 10.0, spin_damping: float = 3.0, control_dt: float = 0.025) -> None:
+        super().__init__(kp, kd, spin_damping, control_dt)
+        self.amplitude_deg = _finite("amplitude_deg", amplitude_deg, 0.0, 60.0)
+        self.epsilon = _positive("epsilon", epsilon, " m/s")
+
+    def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
+               obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        v = 0.25 * world_horizontal_velocity(obs)  # m/s
+        return math.sin(math.radians(self.amplitude_deg)) * np.sin(v / self.epsilon)
+
+
 def _lorenz_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([LORENZ_SIGMA * (x[:, 1] - x[:, 0]), x[:, 0] * (LORENZ_RHO - x[:, 2]) - x[:, 1],
                      x[:, 0] * x[:, 1] - LORENZ_BETA * x[:, 2]], axis=1)
@@ -626,6 +661,7 @@ _FACTORIES: dict[Heuristic, type[Controller]] = {
     Heuristic.ZIGZAG_TILT: ZigzagTilt,
     Heuristic.SWING: SwingOscillator,
     Heuristic.CHAOTIC_TILT: ChaoticTilt,
+    Heuristic.CHAOTIFYING_TILT: ChaotifyingTilt,
 }
 
 
@@ -644,6 +680,7 @@ __all__ = [
     "ChaosSource",
     "ChaoticTilt",
     "ChaoticTorque",
+    "ChaotifyingTilt",
     "Controller",
     "Frame",
     "Heuristic",

@@ -3,7 +3,8 @@
     python -m agents.publish runs/FallingTorus-v0__ppo__0__20250101-120000
 
 With ``--best``, the run's best periodic-evaluation model (``best_model.zip``, kept by train.py by
-success rate) is published instead of the final one.
+success rate) is published instead of the final one. ``--reevaluate`` evaluates every published
+policy again (after a change of the verdicts or of the dynamics) and rewrites its figures.
 
 The model goes to ``agents/pretrained/{algo}-{env}.zip`` (and its VecNormalize statistics to
 ``{algo}-{env}.vecnormalize.pkl``), is evaluated on held-out seeded episodes (default 200 from seed
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shutil
 import sys
 from collections.abc import Sequence
@@ -24,7 +24,15 @@ from pathlib import Path
 from typing import Any
 
 from agents.common import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller, read_json
-from agents.evaluate import README_EPISODES, README_SEED, evaluate_controllers, task_of
+from agents.evaluate import (
+    README_EPISODES,
+    README_SEED,
+    _jsonable,
+    evaluate_controllers,
+    load_manifest,
+    pretrained_path,
+    task_of,
+)
 
 #: Success rate each task's pretrained policy must reach (checked by tests/agents/test_pretrained.py
 #: on a small seeded set, with some slack).
@@ -66,9 +74,7 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         vn = f"{name}.vecnormalize.pkl"
         shutil.copyfile(vn_file, dest / vn)
     ctrl = SB3Controller.load(algo, dest / f"{name}.zip")
-    ev = evaluate_controllers({name: ctrl}, env_id, episodes, seed,
-                              args["resolved"].get("env_kwargs") or {})
-    s = asdict(ev.summaries[0])
+    env_kwargs = args["resolved"].get("env_kwargs") or {}
     entry = {
         "name": name, "env_id": env_id, "task": task_of(env_id), "algo": algo,
         "model": f"{name}.zip", "vecnormalize": vn,
@@ -78,8 +84,7 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         "hyperparams": args["hyperparams"], "env_kwargs": args["resolved"].get("env_kwargs"),
         "versions": args.get("versions"), "run": d.name,
         "target_success": TARGETS.get(task_of(env_id)),
-        "eval": {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                 for k, v in s.items() if k not in ("controller", "task")},
+        **_evaluation(ctrl, name, env_id, episodes, seed, env_kwargs),
     }
     if selected is not None:  # the best periodic evaluation's model, not the last one
         entry["selected"] = selected
@@ -96,16 +101,54 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
     return entry
 
 
+def _evaluation(ctrl: Any, name: str, env_id: str, episodes: int, seed: int,
+                env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The manifest's ``eval`` (the held-out summary, with the Lyapunov exponent on a regime task)
+    and ``meets_target`` of a policy."""
+    ev = evaluate_controllers({name: ctrl}, env_id, episodes, seed, env_kwargs)
+    s = ev.summaries[0]
+    target = TARGETS.get(task_of(env_id))
+    figures = {k: v for k, v in asdict(s).items() if k not in ("controller", "task")}
+    return {"eval": _jsonable(figures),
+            "meets_target": None if target is None else bool(s.success_rate >= target)}
+
+
+def reevaluate(episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
+               dest: Path = PRETRAINED_DIR) -> list[dict[str, Any]]:
+    """Evaluate every policy of the manifest again (same held-out seeds) and rewrite its
+    ``eval`` and ``meets_target``; training records are left as they are."""
+    manifest_path = dest / "manifest.json"
+    manifest = load_manifest(manifest_path)
+    for entry in manifest["policies"]:
+        ctrl = SB3Controller.load(entry["algo"], pretrained_path(entry, dest))
+        entry["target_success"] = TARGETS.get(task_of(entry["env_id"]))
+        entry.update(_evaluation(ctrl, entry["name"], entry["env_id"], episodes, seed,
+                                 entry.get("env_kwargs") or {}))
+    manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
+    return list(manifest["policies"])
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.publish", description=__doc__.split("\n\n")[0])
-    p.add_argument("run_dir", nargs="+", help="finished run folders")
+    p.add_argument("run_dir", nargs="*", help="finished run folders")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--best", action="store_true",
                    help="publish the run's best periodic-evaluation model (best_model.zip, by "
                         "success rate) instead of its final model")
+    p.add_argument("--reevaluate", action="store_true",
+                   help="evaluate every published policy again and rewrite its figures")
     a = p.parse_args(argv)
+    if not a.run_dir and not a.reevaluate:
+        p.error("give run folders to publish, or --reevaluate")
     try:
+        if a.reevaluate:
+            for e in reevaluate(a.episodes, a.seed):
+                ev = e["eval"]
+                lam = ("" if not ev.get("lyapunov_episodes") else
+                       f", lambda {ev['lyapunov_median']:.3f} {ev['lyapunov_ci95']} /s")
+                print(f"{e['name']}: success {100 * ev['success_rate']:.1f} % on "
+                      f"{ev['episodes']} episodes{lam}; meets target: {e['meets_target']}")
         for d in a.run_dir:
             e = publish(d, a.episodes, a.seed, best=a.best)
             ev = e["eval"]

@@ -70,6 +70,52 @@ def test_evaluate_controllers_writes_the_table(tmp_path: Path) -> None:
     assert paths[3].read_text().count("\n") == 7  # header + 2 x 3 episodes
 
 
+def test_regime_tasks_report_the_lyapunov_exponent(tmp_path: Path) -> None:
+    ev = E.evaluate_controllers(["zero", "chaotifying_tilt"], "FallingTorusChaotic-v0",
+                                episodes=3, seed=20_000, lyapunov_episodes=2)
+    zero, chaos = ev.summaries
+    assert zero.lyapunov_episodes == chaos.lyapunov_episodes == 2
+    assert [e.lyapunov is not None for e in ev.records["zero"]] == [True, True, False]
+    assert abs(zero.lyapunov_median) < 0.02 and zero.chaos_confirmed_rate == 0.0
+    assert chaos.lyapunov_ci95[0] > 1.0 and chaos.lyapunov_positive_rate == 1.0
+    assert chaos.chaos_confirmed_rate == sum(e.regime == "chaotic" for e in
+                                             ev.records["chaotifying_tilt"][:2]) / 2
+    md = ev.markdown()
+    assert "λ 1/s, median [95 % CI]" in md and "chaotic and λ > 0" in md
+    assert f"{chaos.lyapunov_median:.3f} [" in md
+    paths = ev.write(tmp_path)
+    assert "lyapunov_ci95_low" in paths[2].read_text().splitlines()[0]
+    assert "lyapunov_stderr" in paths[3].read_text().splitlines()[0]
+    # land-flat: none by default, and no column
+    flat = E.evaluate_controllers(["zero"], "FallingTorus-v0", episodes=2, seed=0)
+    assert flat.summaries[0].lyapunov_episodes == 0 and "λ" not in flat.markdown()
+    with pytest.raises(ValueError, match="lyapunov_episodes"):
+        E.evaluate_controllers(["zero"], "FallingTorusChaotic-v0", episodes=2,
+                               lyapunov_episodes=3)
+
+
+def _episode(regime: str, lam: float, se: float) -> E.Episode:
+    return E.Episode(index=0, seed=0, success=regime == "chaotic", landed=False, truncated=True,
+                     steps=1200, episode_return=0.0, effort=0.0, regime=regime, lyapunov=lam,
+                     lyapunov_stderr=se)
+
+
+def test_chaos_counts_only_with_sensitive_dependence() -> None:
+    # an episode is sensitive when lambda exceeds 0 by 1.96 standard errors and reaches 0.05 /s
+    assert _episode("chaotic", 0.3, 0.1).sensitive
+    assert not _episode("chaotic", 0.3, 0.2).sensitive
+    assert not _episode("chaotic", 0.04, 0.001).sensitive
+    # a controller induces chaos: chaotic in >= 90 %, median >= 0.05 /s, its 95 % interval > 0
+    good = [_episode("chaotic", 0.3 + 0.01 * k, 0.05) for k in range(20)]
+    s = E.summarize("c", "FallingTorusChaotic-v0", good, 0)
+    assert s.induces_chaos and s.chaos_confirmed_rate == 1.0
+    insensitive = [_episode("chaotic", 0.01 * (k - 10), 0.01) for k in range(20)]
+    s = E.summarize("c", "FallingTorusChaotic-v0", insensitive, 0)
+    assert not s.induces_chaos and s.regimes == {"chaotic": 1.0}
+    mixed = good[:17] + [_episode("helical", 0.3, 0.05)] * 3
+    assert not E.summarize("c", "FallingTorusChaotic-v0", mixed, 0).induces_chaos
+
+
 def test_controller_specs() -> None:
     assert isinstance(E.make_controller("pd:kp=5,kd=2", "FallingTorus-v0"), H.PDLeveler)
     s = E.make_controller("sinusoidal:frequency_hz=3", "FallingTorus-v0",

@@ -26,6 +26,7 @@ ALL = [
     H.ZigzagTilt(),
     H.SwingOscillator(),
     H.ChaoticTilt(seed=1),
+    H.ChaotifyingTilt(),
 ]
 
 
@@ -305,6 +306,33 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
         H.ChaoticTilt().predict(obs, state=np.zeros((3, 3)))
 
 
+def test_chaotifying_tilt_folds_the_measured_velocity_and_is_time_free() -> None:
+    rng = np.random.default_rng(5)
+    R, obs = _rotation_obs(rng, 100)
+    c = H.ChaotifyingTilt(amplitude_deg=14.0, epsilon=0.0075)
+    h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
+    v = 0.25 * H.world_horizontal_velocity(obs)
+    np.testing.assert_allclose(h, math.sin(math.radians(14.0)) * np.sin(v / 0.0075), rtol=1e-12)
+    a1 = c.predict(obs, state=np.zeros(100, dtype=np.int64))[0]
+    a2 = c.predict(obs, state=np.full(100, 700))[0]
+    np.testing.assert_array_equal(a1, a2)  # a function of the observation alone
+
+
+def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
+    """The closed loop of ChaotifyingTilt diverges from a twin displaced by 1e-4 (lambda ~ 1.7 /s);
+    ChaoticTilt's Lorenz target ignores the torus, so its twins stay together (finite-time
+    lambda within a few hundredths of 0 /s: the tilt loop contracts, except while the torque
+    saturates), although both paths are classified chaotic (test above)."""
+    from agents.evaluate import measure_lyapunov
+
+    env_id = "FallingTorusChaotic-v0"
+    dt = gym.make(env_id).unwrapped.config.control_dt
+    chaotified = measure_lyapunov(H.ChaotifyingTilt(control_dt=dt), env_id, 3, seed=20_000)
+    assert all(r.exponent > 1.0 and r.positive for r in chaotified), chaotified
+    lorenz = measure_lyapunov(H.ChaoticTilt(control_dt=dt), env_id, 3, seed=20_000)
+    assert all(abs(r.exponent) < 0.1 for r in lorenz), [r.exponent for r in lorenz]
+
+
 @pytest.mark.parametrize(("make", "message"), [
     (lambda: H.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
     (lambda: H.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
@@ -313,6 +341,8 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
     (lambda: H.SwingOscillator(kp=float("nan")), "kp"),
     (lambda: H.ChaoticTilt(time_scale=0.0), "time_scale"),
     (lambda: H.ChaoticTilt(seed=1.5), "seed"),
+    (lambda: H.ChaotifyingTilt(epsilon=0.0), "epsilon"),
+    (lambda: H.ChaotifyingTilt(amplitude_deg=-1.0), "amplitude_deg"),
 ])
 def test_closed_loop_inducers_reject_bad_arguments(make, message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=message):
@@ -325,6 +355,7 @@ REGIME_CASES = [
     ("FallingTorusZigzag-v0", "zigzag_tilt", "zigzag"),
     ("FallingTorusZigzag-v0", "swing", "zigzag"),
     ("FallingTorusChaotic-v0", "chaotic_tilt", "chaotic"),
+    ("FallingTorusChaotic-v0", "chaotifying_tilt", "chaotic"),
 ]
 
 
