@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.physics.state import rotation_matrix
-from kkgym.regimes import Regime, Trajectory, classify
+from kkgym.regimes import Regime, Trajectory, classify_sustained
 
 
 def trajectory_of(states: NDArray[np.float64], dt: float, D: float) -> Trajectory:
@@ -24,8 +24,9 @@ TRANSIENT_S = 5.0
 
 
 def classify_path(states: NDArray[np.float64], dt: float, D: float) -> Regime:
-    """The regime of a recorded episode after its first TRANSIENT_S seconds (UNDETERMINED when
-    what is left is too short to judge)."""
+    """The regime that persists in a recorded episode after its first TRANSIENT_S seconds: it must
+    hold in each third of the rest (:func:`kkgym.regimes.classify_sustained`); UNDETERMINED when
+    what is left is too short to judge."""
     if len(states) * dt <= TRANSIENT_S + 2 * dt:
         return Regime.UNDETERMINED
-    return classify(trajectory_of(states, dt, D).window(TRANSIENT_S)).regime
+    return classify_sustained(trajectory_of(states, dt, D), transient=TRANSIENT_S).regime

@@ -28,8 +28,9 @@ def zero(t: float, y: np.ndarray) -> tuple[float, float, float]:
 
 
 def sinusoid(t: float, y: np.ndarray) -> tuple[float, float, float]:
-    """1 % of T_g at 0.5 Hz about body axis 1: the tilt rocks in one plane."""
-    return (UMAX * math.sin(math.pi * t), 0.0, 0.0)
+    """1 % of T_g at 0.4 Hz about body axis 1: the tilt rocks in one plane (swings of ~0.8 D; at
+    0.5 Hz they are ~0.2 D, below the classifier's D/4: no regime)."""
+    return (UMAX * math.sin(0.8 * math.pi * t), 0.0, 0.0)
 
 
 def world_rotating(t: float, y: np.ndarray) -> tuple[float, float, float]:
@@ -39,7 +40,7 @@ def world_rotating(t: float, y: np.ndarray) -> tuple[float, float, float]:
     return tuple(rotation_matrix(y[6:10]).T @ tw)  # type: ignore[return-value]
 
 
-def logistic_tilt(amp: float = 0.1, hold: float = 0.7) -> Program:
+def logistic_tilt(amp: float = 0.12, hold: float = 0.6) -> Program:
     """Open-loop torques that would make the tilt angles follow two logistic-map sequences (r = 4,
     fully chaotic), one value every ``hold`` seconds joined by a cubic spline: u = I1 th'' + c1 th'."""
     n = 200
