@@ -59,7 +59,10 @@ class StateMetric(Protocol):
         ...
 
     def rescaled(self, ref: FloatArray, other: FloatArray, factor: float) -> FloatArray:
-        """The state ref + factor (other - ref), the separation scaled by ``factor``."""
+        """The state at ref + factor (other - ref) in the measured directions. In the neutral
+        directions (those the distance leaves out) the separation is scaled by min(factor, 1):
+        where the measured separation contracts, renormalising (factor > 1) must not blow up a
+        neutral one that does not contract (a position offset), interval after interval."""
         ...
 
 
@@ -67,8 +70,9 @@ class StateMetric(Protocol):
 class EuclideanMetric:
     """The Euclidean norm of (other - ref) / scale over the components in ``mask`` (all by default).
 
-    Components outside the mask are neutral directions (they are displaced and rescaled with the
-    rest, but not measured). For systems whose state is a plain vector (the tests' toy systems).
+    Components outside the mask are neutral directions: not measured, not displaced, and in
+    :meth:`rescaled` scaled by min(factor, 1). For systems whose state is a plain vector (the
+    tests' toy systems).
     """
 
     scale: float | tuple[float, ...] = 1.0
@@ -97,7 +101,18 @@ class EuclideanMetric:
         return self.rescaled(ref, other, size / self.distance(ref, other))
 
     def rescaled(self, ref: FloatArray, other: FloatArray, factor: float) -> FloatArray:
-        return np.asarray(ref + factor * (np.asarray(other, dtype=np.float64) - ref))
+        ref = np.asarray(ref, dtype=np.float64)
+        w = self._weights(len(ref))
+        f = np.where(w > 0.0, factor, min(factor, 1.0))
+        return np.asarray(ref + f * (np.asarray(other, dtype=np.float64) - ref))
+
+
+def _qmul(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product of quaternions (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
 
 def _rotate(q: FloatArray, v: FloatArray) -> FloatArray:
@@ -125,8 +140,8 @@ class TorusMetric:
 
     Left out, as neutral directions: the position (the dynamics do not depend on it: a shifted
     twin stays shifted, and a stable fall would show lambda = 0 instead of its decay rate), and the
-    rotation about the symmetry axis (the torus is axisymmetric, I1 = I2). They are still displaced
-    and rescaled with the rest, so the separation keeps its direction.
+    rotation about the symmetry axis (the torus is axisymmetric, I1 = I2). :meth:`rescaled`
+    scales them by min(factor, 1), never up.
     """
 
     velocity_scale: float
@@ -178,11 +193,36 @@ class TorusMetric:
 
     def rescaled(self, ref: FloatArray, other: FloatArray, factor: float) -> FloatArray:
         ref = np.asarray(ref, dtype=np.float64)
-        o = np.array(other, dtype=np.float64)
-        if float(o[6:10] @ ref[6:10]) < 0.0:
-            o[6:10] = -o[6:10]  # the same rotation: take the quaternion nearest ref's
-        out = ref + factor * (o - ref)
-        out[6:10] /= np.linalg.norm(out[6:10])
+        o = np.asarray(other, dtype=np.float64)
+        out = ref.copy()
+        neutral = min(factor, 1.0)
+        out[10:13] = ref[10:13] + neutral * (o[10:13] - ref[10:13])  # position
+        # the relative rotation ref -> other in body axes, as a rotation vector: its components 1,
+        # 2 tilt the symmetry axis (measured), component 3 turns the body about it (neutral)
+        qa = ref[6:10] / np.linalg.norm(ref[6:10])
+        qb = o[6:10] / np.linalg.norm(o[6:10])
+        r = _qmul(qa * np.array([1.0, -1.0, -1.0, -1.0]), qb)
+        if r[0] < 0.0:
+            r = -r  # the same rotation, the short way round
+        s_half = float(np.linalg.norm(r[1:4]))
+        angle = 2.0 * math.atan2(s_half, float(r[0]))
+        rotvec = r[1:4] * (angle / s_half) if s_half > 0.0 else 2.0 * r[1:4]
+        rotvec = rotvec * np.array([factor, factor, neutral])
+        a = float(np.linalg.norm(rotvec))
+        if a > 0.0:
+            dq = np.concatenate([[math.cos(0.5 * a)], math.sin(0.5 * a) * rotvec / a])
+        else:
+            dq = np.array([1.0, 0.0, 0.0, 0.0])
+        q = _qmul(qa, dq)
+        q = q / np.linalg.norm(q)
+        out[6:10] = q
+        # V = R U and omega = R Omega are measured in the world frame: scale their separation
+        # there, then express them in the new body axes (scaling U in body axes would turn a
+        # neutral spin offset into a velocity separation)
+        qinv = q * np.array([1.0, -1.0, -1.0, -1.0])
+        for sl in (slice(0, 3), slice(3, 6)):
+            va, vb = _rotate(qa, ref[sl]), _rotate(qb, o[sl])
+            out[sl] = _rotate(qinv, va + factor * (vb - va))
         return np.asarray(out)
 
 

@@ -308,7 +308,7 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
 
 def test_chaotifying_tilt_folds_the_measured_velocity_and_is_time_free() -> None:
     rng = np.random.default_rng(5)
-    R, obs = _rotation_obs(rng, 100)
+    _, obs = _rotation_obs(rng, 100)
     c = H.ChaotifyingTilt(amplitude_deg=14.0, epsilon=0.0075)
     h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
     v = 0.25 * H.world_horizontal_velocity(obs)
@@ -320,9 +320,9 @@ def test_chaotifying_tilt_folds_the_measured_velocity_and_is_time_free() -> None
 
 def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
     """The closed loop of ChaotifyingTilt diverges from a twin displaced by 1e-4 (lambda ~ 1.7 /s);
-    ChaoticTilt's Lorenz target ignores the torus, so its twins stay together (finite-time
-    lambda within a few hundredths of 0 /s: the tilt loop contracts, except while the torque
-    saturates), although both paths are classified chaotic (test above)."""
+    ChaoticTilt's Lorenz target ignores the torus, so its twins converge onto the same forced
+    path (lambda ~ -0.7 /s, the glide's relaxation), although both paths are classified chaotic
+    (test above)."""
     from agents.evaluate import measure_lyapunov
 
     env_id = "FallingTorusChaotic-v0"
@@ -330,7 +330,7 @@ def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
     chaotified = measure_lyapunov(H.ChaotifyingTilt(control_dt=dt), env_id, 3, seed=20_000)
     assert all(r.exponent > 1.0 and r.positive for r in chaotified), chaotified
     lorenz = measure_lyapunov(H.ChaoticTilt(control_dt=dt), env_id, 3, seed=20_000)
-    assert all(abs(r.exponent) < 0.1 for r in lorenz), [r.exponent for r in lorenz]
+    assert all(r.exponent < -0.3 for r in lorenz), [r.exponent for r in lorenz]
 
 
 @pytest.mark.parametrize(("make", "message"), [

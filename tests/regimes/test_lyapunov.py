@@ -219,6 +219,25 @@ def test_a_dynamic_controller_memory_is_renormalised_with_the_plant() -> None:
     assert r.exponent == pytest.approx(exact, rel=1e-3)
 
 
+def test_renormalising_a_contraction_does_not_blow_up_a_neutral_direction() -> None:
+    # x' = -x (measured) and y' = x (neutral: y is not measured and nothing depends on it, as a
+    # position integrates a velocity): every renormalisation scales the contracted x separation
+    # back up by e^{tau}; scaled alike, the y separation it leaves would grow as e^{t} (to
+    # 1e-4 e^{30} here). Scaled by min(factor, 1), it grows by at most d0 per interval.
+    made: list[ToyEnv] = []
+
+    def env() -> ToyEnv:
+        e = ToyEnv(lambda x, u: np.array([-x[0], x[0]]), lambda r: r.normal(size=2), 0.01, 3000)
+        made.append(e)
+        return e
+
+    metric = EuclideanMetric(mask=(True, False))
+    r = lyapunov_exponent(Feedback(lambda x: 0.0 * x), env, seed=0, metric=metric, transient=1.0)
+    assert r.exponent == pytest.approx(-1.0, abs=1e-6)
+    a, b = made
+    assert 0.0 < abs(b.x[1] - a.x[1]) <= 60 * 1e-4  # 60 intervals of 0.5 s
+
+
 # ----- metrics, summaries, validation ------------------------------------------------------------
 def _torus_state(rng: np.random.Generator) -> FloatArray:
     q = rng.normal(size=4)
@@ -254,6 +273,16 @@ def test_torus_metric_ignores_neutral_directions_and_scales() -> None:
     assert m.distance(s, o) == pytest.approx(1e-4, rel=1e-6)
     assert np.linalg.norm(o[6:10]) == pytest.approx(1.0, abs=1e-15)
     assert m.distance(s, m.rescaled(s, o, 0.5)) == pytest.approx(0.5e-4, rel=1e-4)
+    # a contraction renormalised (factor 3): the measured separation scales, the neutral ones
+    # (position, spin about the axis) do not grow
+    o[10:13] += 1e-3
+    o = _spin(o, 1e-4)
+    up = m.rescaled(s, o, 3.0)
+    assert m.distance(s, up) == pytest.approx(3.0 * m.distance(s, o), rel=1e-3)
+    np.testing.assert_allclose(up[10:13] - s[10:13], o[10:13] - s[10:13], rtol=1e-12)
+    down = m.rescaled(s, o, 0.5)
+    np.testing.assert_allclose(down[10:13] - s[10:13], 0.5 * (o[10:13] - s[10:13]), rtol=1e-12)
+    assert m.distance(s, m.rescaled(s, _spin(s, 1e-3), 5.0)) == pytest.approx(0.0, abs=1e-12)
     dv = s.copy()
     dv[0:3] += 1e-3 * m.velocity_scale * np.array([0.6, 0.0, 0.8])
     assert m.distance(s, dv) == pytest.approx(1e-3, rel=1e-9)
