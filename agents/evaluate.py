@@ -644,24 +644,29 @@ def replace_between_markers(text: str, table: str) -> str | None:
     return text[: i + len(README_START)] + "\n" + table + "\n" + text[j:]
 
 
-def update_readme(path: str | Path, episodes: int = README_EPISODES, seed: int = README_SEED,
-                  verbose: bool = False, lyapunov_episodes: int | None = None) -> bool:
-    """Regenerate the pretrained table in ``path`` between the markers. Returns False (and prints
-    the table) when the file or the markers are missing."""
+def update_readme(path: str | Path | Sequence[str | Path], episodes: int = README_EPISODES,
+                  seed: int = README_SEED, verbose: bool = False,
+                  lyapunov_episodes: int | None = None) -> bool:
+    """Regenerate the pretrained table between the markers of ``path`` (one file or several: the
+    evaluation runs once). Returns False (and prints the table) when a file or its markers are
+    missing."""
+    paths = [Path(path)] if isinstance(path, (str, Path)) else [Path(p) for p in path]
     table, _ = pretrained_tables(episodes, seed, verbose=verbose,
                                  lyapunov_episodes=lyapunov_episodes)
-    p = Path(path)
-    text = p.read_text() if p.is_file() else None
-    new = None if text is None else replace_between_markers(text, table)
-    if new is None:
-        print(table)
-        why = "does not exist" if text is None else (
-            f"has no {README_START} ... {README_END} markers")
-        print(f"\n{p} {why}: printed the table instead of writing it.", file=sys.stderr)
-        return False
-    p.write_text(new)
-    print(f"updated the evaluation table in {p}")
-    return True
+    ok = True
+    for p in paths:
+        text = p.read_text() if p.is_file() else None
+        new = None if text is None else replace_between_markers(text, table)
+        if new is None:
+            print(table)
+            why = "does not exist" if text is None else (
+                f"has no {README_START} ... {README_END} markers")
+            print(f"\n{p} {why}: printed the table instead of writing it.", file=sys.stderr)
+            ok = False
+            continue
+        p.write_text(new)
+        print(f"updated the evaluation table in {p}")
+    return ok
 
 
 # ----- learning curves ---------------------------------------------------------------------------
@@ -784,9 +789,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="measure the largest Lyapunov exponent on the first N episodes (default: "
                         "all of them on a regime task, none on land-flat; 0: off)")
     p.add_argument("--out", default=None, help="folder for evaluation.{md,json,csv}")
-    p.add_argument("--readme", default=None, metavar="FILE",
+    p.add_argument("--readme", default=None, metavar="FILE", nargs="+",
                    help="regenerate the pretrained policies' table between the eval-table markers "
-                        "of FILE (default episodes 200)")
+                        "of each FILE, from one evaluation (default episodes 200)")
     p.add_argument("--plot", default=None, metavar="RUN_DIR",
                    help="plot the learning curve of a run folder to PNG (to --out or the run folder)")
     return p

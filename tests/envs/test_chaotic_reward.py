@@ -101,3 +101,36 @@ def test_reset_clears_the_spectrum() -> None:
     assert np.any(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC] != 0.0)
     env.reset(seed=1)
     np.testing.assert_array_equal(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC], 0.0)
+
+
+def _episode_return(traj: object) -> tuple[float, float]:
+    """The chaotic task's return on a path (the dense term over its horizontal velocity at the
+    task's control step, integrated over the episode, and the end bonus, paid when the sustained
+    verdict after the 5 s transient is chaotic), and its dense part alone."""
+    from kkgym.envs.config import Task
+    from kkgym.envs.rewards import RewardWeights
+    from kkgym.regimes import Regime, classify_sustained
+
+    v = traj.velocity[:, :2]  # type: ignore[attr-defined]
+    sig: Signal = lambda t: (float(v[round(t / DT), 0]), float(v[round(t / DT), 1]))  # noqa: E731
+    duration = (len(v) - 1) * DT
+    dense = _dense(sig, duration=duration, skip=0.0) * duration
+    chaotic = classify_sustained(traj, transient=5.0).regime is Regime.CHAOTIC  # type: ignore[arg-type]
+    bonus = RewardWeights.for_task(Task.CHAOTIC).regime_reward(Task.CHAOTIC, "chaotic") if chaotic else 0.0
+    return dense + bonus, dense
+
+
+def test_paths_of_issue_14_rank_below_sustained_chaos() -> None:
+    """Each path that earned a regime it does not have (kkgym.regimes.synthetic.FAILURE_PATHS:
+    the chirped decaying spiral, single swings, noise on a vertical fall, a slanted glide, a
+    transient then a vertical fall, quasi-periodic paths) earns less than a fifth of a sustained
+    chaotic path's return, and less than a fifth of its dense part alone: the end bonus follows
+    the sustained verdict, and none of them is broadband for long."""
+    from kkgym.regimes import synthetic as S
+
+    chaos = [_episode_return(S.sustained_chaos(np.random.default_rng(k))) for k in range(2)]
+    ret_chaos, dense_chaos = min(r for r, _ in chaos), min(d for _, d in chaos)
+    assert ret_chaos > 50.0
+    for name, make in S.FAILURE_PATHS.items():
+        ret, dense = _episode_return(make(np.random.default_rng(0)))
+        assert ret < 0.2 * ret_chaos and dense < 0.2 * dense_chaos, (name, ret, dense, dense_chaos)
