@@ -393,8 +393,9 @@ def table_caption(task: str, episodes: int, seed: int) -> str:
     target = target_regime(task) if task in _registry() else None
     what = (f"success: the path is classified `{target}` in each third after the 5 s release "
             f"transient; λ: the closed loop's largest finite-time Lyapunov exponent (twin runs)"
-            + ("; chaotic and λ > 0: both on the same episode, λ beyond 1.96 standard errors"
-               if target == "chaotic" else "") if target else "success: tilt ≤ 5° at contact")
+            + ("; chaotic and λ > 0: both on the same episode, λ beyond 1.96 standard errors and "
+               "≥ 0.05 /s" if target == "chaotic" else "") if target else
+            "success: tilt ≤ 5° at contact")
     return (f"**{task}**: {episodes} episodes per controller, reset seeds {seed}…"
             f"{seed + episodes - 1} (the same for every controller); {what}.")
 

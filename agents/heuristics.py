@@ -18,7 +18,7 @@ exactly like a trained policy.
   vertical plane; SwingOscillator is time-free (the target opposes the observed horizontal velocity
   along a world axis, and the lag of the glide makes that a limit cycle); ChaoticTilt drives the
   target with a Lorenz system integrated per env (open loop as far as the torus goes: its
-  perturbations do not grow); ChaotifyingTilt folds the measured horizontal velocity through a
+  perturbations decay); ChaotifyingTilt folds the measured horizontal velocity through a
   sine (chaos of the closed loop itself, sensitive to the torus's state).
 
 Observation layout (see :class:`kkgym.envs.FallingTorusEnv`): obs[3:6] is the body angular velocity
@@ -555,6 +555,10 @@ class ChaoticTilt(TiltTracker):
     ``episode_start``) starts from its own point on the attractor, drawn from the controller's
     seeded generator; so, as for :class:`RandomTorque`, the draws are shared by the rows of a batch
     in the order their episodes start. Defaults: 20 deg, 1.5 Lorenz units per second.
+
+    Its paths are chaotic, its closed loop is not: the target ignores the torus, so perturbing the
+    torus does not diverge (largest Lyapunov exponent about -0.7 /s; :class:`ChaotifyingTilt`
+    is chaotic by state feedback).
     """
 
     def __init__(self, amplitude_deg: float = 20.0, time_scale: float = 1.5, seed: int = 0,
@@ -621,9 +625,10 @@ class ChaotifyingTilt(TiltTracker):
 
     The torque is a function of the observation alone (no internal oscillator, no clock), so
     perturbing the torus is what diverges: the largest Lyapunov exponent of the closed loop is
-    about 1.7 /s (``docs/baselines.md``), against ~0 for :class:`ChaoticTilt`, whose Lorenz
-    target ignores the torus. Defaults (14 deg, epsilon = 7.5 mm/s, chosen on seeds 5000-6199, not
-    the held-out ones): lateral motion of about 1 D with a broad band around 0.3 Hz.
+    about 1.7 /s (``docs/baselines.md``), against about -0.7 /s for :class:`ChaoticTilt`, whose
+    Lorenz target ignores the torus (its twins converge onto the same forced path). Defaults
+    (14 deg, epsilon = 7.5 mm/s, chosen on seeds 5000-6199, not the held-out ones): lateral
+    motion of about 1 D with a broad band around 0.3 Hz.
     """
 
     def __init__(self, amplitude_deg: float = 14.0, epsilon: float = 0.0075, kp: float = 10.0,

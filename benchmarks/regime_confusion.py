@@ -7,6 +7,12 @@ trajectory. The thresholds are set by reasoning, not fitted (see docs/regimes.md
 part is never used for tuning: "held out" means only that these trajectories were not looked at
 while the thresholds were chosen. Exit status 1 if the held-out accuracy is below 0.95.
 
+It then gives the sustained verdicts (``classify_sustained``: the regime must hold in each third of
+the record) on the same held-out set, which must never name a wrong regime on the synthetic paths
+(a record too short to show that its regime persists may be UNDETERMINED; the simulated falls'
+labels are only their programs' intent), and on the paths of issue 14
+(``kkgym.regimes.synthetic.FAILURE_PATHS``), none of which may be called chaotic.
+
 ``--noise SIGMA`` is a stress test, off by default: white noise of SIGMA * D is added to every
 position and the velocity is recomputed by central differences (np.gradient), as for measured
 tracks; the classifier is meant for smooth (simulated or filtered) data, so expect it to degrade.
@@ -26,10 +32,12 @@ from kkgym.regimes import (
     Regime,
     Trajectory,
     classify,
+    classify_sustained,
     confusion,
     format_confusion,
     make_labelled_set,
 )
+from kkgym.regimes import synthetic as S
 
 HELD_OUT_FRACTION = 0.3
 TARGET_ACCURACY = 0.95
@@ -156,6 +164,38 @@ def main(argv: list[str] | None = None) -> int:
     print(format_confusion(labels, matrix))
     ok = accuracy >= TARGET_ACCURACY
     print(f"target accuracy {TARGET_ACCURACY:.2f}: {'met' if ok else 'NOT met'}")
+
+    sustained = [(label, classify_sustained(traj).regime) for traj, label in held]
+    synthetic, simulated = sustained[:n_synthetic], sustained[n_synthetic:]
+    wrong = [(a, b) for a, b in synthetic if b not in (a, Regime.UNDETERMINED)]
+    print()
+    print(f"sustained verdicts (each third of the record) on the {n_synthetic} synthetic held-out "
+          f"paths: {sum(a is b for a, b in synthetic)} the label, "
+          f"{sum(b is Regime.UNDETERMINED and a is not b for a, b in synthetic)} undetermined, "
+          f"{len(wrong)} another regime")
+    for r in Regime:
+        got = [b.value for a, b in synthetic if a is r and b is not r]
+        if got:
+            print(f"  {r.value:12s} not named: " + ", ".join(
+                f"{v} {got.count(v)}" for v in sorted(set(got))))
+    if simulated:
+        # their labels are what the open-loop programs are meant to make, not what persists
+        print(f"on the {len(simulated)} simulated falls (label: the program's intent):")
+        for r in sorted({a for a, _ in simulated}, key=lambda r: r.value):
+            got = [b.value for a, b in simulated if a is r]
+            print(f"  {r.value:10s}: " + ", ".join(f"{v} {got.count(v)}" for v in sorted(set(got))))
+    print(f"paths of issue 14 (3 seeds each), whole record after the {S.FAILURE_TRANSIENT:g} s "
+          f"transient -> sustained:")
+    chaotic = 0
+    for name, make in [*S.FAILURE_PATHS.items(), ("sustained chaos (reference)", S.sustained_chaos)]:
+        trajs = [make(np.random.default_rng(k)) for k in range(3)]
+        whole = [classify(t.window(S.FAILURE_TRANSIENT)).regime.value for t in trajs]
+        sus = [classify_sustained(t, transient=S.FAILURE_TRANSIENT).regime for t in trajs]
+        if name in S.FAILURE_PATHS:
+            chaotic += sum(r is Regime.CHAOTIC for r in sus)
+        print(f"  {name:30s} {', '.join(whole):38s} -> {', '.join(r.value for r in sus)}")
+    ok = ok and not wrong and chaotic == 0
+    print(f"sustained verdicts never wrong and no failure path chaotic: {'yes' if ok else 'NO'}")
     return 0 if ok else 1
 
 

@@ -41,10 +41,13 @@ dense per-second term on the world horizontal velocity v_h (scaled by 0.25 m/s, 
   inducer while classified helical or undetermined), so the classifier's verdict has to dominate
   the return. Even so PPO does not keep a chaotic policy: it finds one and loses it within
   ~0.1-0.9M steps, so the published policy is the best periodic evaluation of its run
-  (``train.py`` keeps it, ``agents.publish --best``; docs/baselines.md, "Chaotic").
+  (``train.py`` keeps it, ``agents.publish --best``; docs/baselines.md, "Chaotic"). That policy
+  earned the bonus with a decaying chirp that the whole-record verdict called chaotic; under the
+  sustained verdict (issue 14) it earns it in no episode.
 - ``regime`` at the end of the episode: +regime_bonus (10; 50 for CHAOTIC) when the classifier's
-  verdict on the path, after the 5 s release transient (``info["regime"]``), is the task's regime.
-  This is the objective; the dense terms only point toward it.
+  sustained verdict on the path after the 5 s release transient (``info["regime"]``: the regime
+  in each third of it, ``kkgym.regimes.classify_sustained``) is the task's regime. This is the
+  objective; the dense terms only point toward it.
 """
 
 from __future__ import annotations
