@@ -333,6 +333,18 @@ def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
     assert all(r.exponent < -0.3 for r in lorenz), [r.exponent for r in lorenz]
 
 
+def test_the_pd_leveler_is_a_stable_fixed_point_from_any_reset_option() -> None:
+    """Twin runs from reset(options=...): a 20-degree tilt levelled by the PD law is a stable fixed
+    point of the torus's closed loop, so its largest exponent is negative."""
+    from agents.evaluate import lyapunov_env_factory
+    from kkgym.regimes import lyapunov_exponents
+
+    env_id = "FallingTorusChaotic-v0"
+    res = lyapunov_exponents(H.PDLeveler(), lyapunov_env_factory(env_id), [0, 1],
+                             options={"tilt_deg": 20.0, "omega": (0.05, 0.0, 0.05)})
+    assert all(r.exponent < -0.005 and r.duration > 50.0 for r in res), res
+
+
 @pytest.mark.parametrize(("make", "message"), [
     (lambda: H.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
     (lambda: H.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
