@@ -1,4 +1,4 @@
-"""The chaotic task's dense term (kkgym.envs.core._regime_reward, CHAOTIC branch) on prescribed
+"""The chaotic task's dense term (kkgym.envs.tasks.chaotic.dense) on prescribed
 horizontal-velocity signals: periodic and two-frequency paths, planar or circular, earn about
 nothing however large; a Lorenz-driven (broadband) one earns clearly more; small motion earns
 little. The same term inside the env: reset clears its spectrum."""
@@ -12,7 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from kkgym.envs import core as C
+from kkgym.envs.layout import N_CFG, Cfg
+from kkgym.envs.tasks import chaotic as C
 
 DT = 0.05  # the default control step
 A = 0.05  # m/s, a sizeable lateral velocity (0.2 v_scale)
@@ -21,18 +22,16 @@ Signal = Callable[[float], tuple[float, float]]
 
 def _dense(sig: Signal, duration: float = 60.0, skip: float = 10.0) -> float:
     """Mean per-second dense term over [skip, duration] s for the horizontal velocity sig(t)."""
-    cfg = np.zeros((1, C.N_CFG))
-    cfg[0, C.C_V_SCALE] = 0.25
-    cfg[0, C.C_DT] = DT
-    cfg[0, C.C_W_LATERAL] = 1.0
+    cfg = np.zeros((1, N_CFG))
+    cfg[0, Cfg.V_SCALE] = 0.25
+    cfg[0, Cfg.DT] = DT
     work = np.zeros((1, C.N_WORK))
     vx, vy = sig(0.0)
-    work[0, C.W_VMEAN], work[0, C.W_VMEAN + 1] = vx, vy
+    work[0, C.W.VMEAN], work[0, C.W.VMEAN + 1] = vx, vy
     out = []
     for k in range(1, int(duration / DT)):
         vx, vy = sig(k * DT)
-        out.append(C._regime_reward(C.TASK_CHAOTIC, vx, vy, cfg, work, 0))
-        work[0, C.W_UH], work[0, C.W_UH + 1] = vx, vy
+        out.append(C.dense(0, vx, vy, cfg, 1.0, work))
     return float(np.mean(out[int(skip / DT):]))
 
 
@@ -98,16 +97,15 @@ def test_reset_clears_the_spectrum() -> None:
     for _ in range(100):
         env.step(np.array([1.0, -1.0, 0.5], dtype=np.float32))
     work = env.unwrapped._engine.work
-    assert np.any(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC] != 0.0)
+    assert np.any(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC] != 0.0)
     env.reset(seed=1)
-    np.testing.assert_array_equal(work[:, C.W_SPEC:C.W_SPEC + 2 * C.N_SPEC], 0.0)
+    np.testing.assert_array_equal(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC], 0.0)
 
 
 def _episode_return(traj: object) -> tuple[float, float]:
     """The chaotic task's return on a path (the dense term over its horizontal velocity at the
     task's control step, integrated over the episode, and the end bonus, paid when the sustained
     verdict after the 5 s transient is chaotic), and its dense part alone."""
-    from kkgym.envs.config import Task
     from kkgym.envs.rewards import RewardWeights
     from kkgym.regimes import Regime, classify_sustained
 
@@ -116,21 +114,27 @@ def _episode_return(traj: object) -> tuple[float, float]:
     duration = (len(v) - 1) * DT
     dense = _dense(sig, duration=duration, skip=0.0) * duration
     chaotic = classify_sustained(traj, transient=5.0).regime is Regime.CHAOTIC  # type: ignore[arg-type]
-    bonus = RewardWeights.for_task(Task.CHAOTIC).regime_reward(Task.CHAOTIC, "chaotic") if chaotic else 0.0
+    bonus = RewardWeights("chaotic")["regime"] if chaotic else 0.0
     return dense + bonus, dense
 
 
 def test_paths_of_issue_14_rank_below_sustained_chaos() -> None:
     """Each path that earned a regime it does not have (kkgym.regimes.synthetic.FAILURE_PATHS:
     the chirped decaying spiral, single swings, noise on a vertical fall, a slanted glide, a
-    transient then a vertical fall, quasi-periodic paths) earns less than a fifth of a sustained
-    chaotic path's return, and less than a fifth of its dense part alone: the end bonus follows
-    the sustained verdict, and none of them is broadband for long."""
+    transient then a vertical fall, quasi-periodic paths), and a chirp that does not decay, earns
+    less than a fifth of a sustained chaotic path's return, and less than a fifth of its dense
+    part alone: the end bonus follows the sustained verdict, and none of them is broadband for
+    long (issue 14, items 3 and 4)."""
     from kkgym.regimes import synthetic as S
 
     chaos = [_episode_return(S.sustained_chaos(np.random.default_rng(k))) for k in range(2)]
     ret_chaos, dense_chaos = min(r for r, _ in chaos), min(d for _, d in chaos)
     assert ret_chaos > 50.0
-    for name, make in S.FAILURE_PATHS.items():
+    # Item 4 names a chirp, a decaying oscillation ("transient then vertical fall") and a
+    # quasi-periodic path; the chirp is also taken without decay, sweeping its one line over many
+    # bins for the whole episode.
+    paths = {**S.FAILURE_PATHS,
+             "chirped spiral, no decay": lambda rng: S.chirped_decaying_spiral(rng, decay_s=None)}
+    for name, make in paths.items():
         ret, dense = _episode_return(make(np.random.default_rng(0)))
         assert ret < 0.2 * ret_chaos and dense < 0.2 * dense_chaos, (name, ret, dense, dense_chaos)

@@ -34,7 +34,7 @@ def test_set_state_to_its_own_state_changes_nothing() -> None:
     _run(b, actions[:40])
     obs = b.unwrapped.set_state(b.unwrapped.state)
     assert np.array_equal(obs, a.unwrapped._engine.obs[0])
-    assert b.unwrapped._steps == 40 and b.unwrapped.path.shape[0] == 0
+    assert b.unwrapped._engine.steps[0] == 40 and b.unwrapped.path.shape[0] == 0
     ra, rb = _run(a, actions[40:]), _run(b, actions[40:])
     assert len(ra) == len(rb)
     for x, y in zip(ra, rb, strict=True):

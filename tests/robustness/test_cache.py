@@ -257,7 +257,7 @@ def test_cache_folder_is_kkgyms_and_every_compiled_function_uses_it() -> None:
     folder (not numba's per-file cache beside the sources)."""
     from numba.core.registry import CPUDispatcher
 
-    import kkgym.envs.core
+    import kkgym.envs
     import kkgym.physics.kernel  # noqa: F401
     from kkgym import _jit
 
