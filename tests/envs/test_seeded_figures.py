@@ -5,6 +5,8 @@ says what is recorded and how; re-record only for a deliberate change of behavio
 Allowed differences, each checked: info keys whose every recorded value was zero may be gone (a task
 no longer reports terms it does not have), ``is_success`` is new, and on regime tasks ``success``
 (always False before) is the task's own success (tests/envs/test_success.py checks its meaning).
+Regime-task cases whose verdicts the sustained classification (issue 14) changed were re-recorded
+after it (tests/envs/seeded_figures.py says how); their ``success`` is compared as recorded.
 """
 
 from __future__ import annotations
@@ -44,8 +46,7 @@ def test_seeded_numbers_are_the_recorded_ones(name: str, cases: dict[str, Any]) 
             continue
         got = new["keys"][key]
         assert got["steps"] == rec["steps"], (name, key)
-        if key == "success" and regime_task:
-            assert rec["zero"], (name, key)  # the land-flat criterion, never met on regime tasks
-            continue
+        if key == "success" and regime_task and rec["zero"]:
+            continue  # recorded before the redesign: the land-flat criterion, never met there
         assert got["digest"] == rec["digest"], (name, key)
     assert set(new["keys"]) - set(old["keys"]) <= NEW_KEYS, name

@@ -16,9 +16,11 @@ certify chaos either (PPO's late policies earn more of it than the inducer while
 or undetermined), so the classifier's verdict has to dominate the return. Even so PPO does not keep
 a chaotic policy: it finds one and loses it within ~0.1-0.9M steps, so the published policy is the
 best periodic evaluation of its run (``train.py`` keeps it, ``agents.publish --best``;
-docs/baselines.md, "Chaotic").
+docs/baselines.md, "Chaotic"). That policy earned the bonus with a decaying chirp that the
+whole-record verdict called chaotic; under the sustained verdict (issue 14) it earns it in no
+episode.
 
-Success: the path is classified ``chaotic``.
+Success: the path's sustained verdict (kkgym.envs.tasks.regime) is ``chaotic``.
 """
 
 from __future__ import annotations
@@ -163,5 +165,5 @@ SPEC = TaskSpec(
     env_id="FallingTorusChaotic-v0",
     max_episode_steps=regime.MAX_EPISODE_STEPS,
     defaults=regime.DEFAULTS,
-    heuristics=("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt"),
+    heuristics=("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt", "chaotifying_tilt"),
 )
