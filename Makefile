@@ -11,7 +11,7 @@ STAMP := $(VENV)/.kkgym-installed
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check "$(TORCH)" -e ".[train,render,dev]"
+	$(PY) -m pip install --quiet --disable-pip-version-check "$(TORCH)" -e ".[train,render,dev,scale]"
 	@touch $(STAMP)
 
 install: $(STAMP)
