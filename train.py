@@ -38,7 +38,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, get_type_hints
+from typing import IO, Any, TypeVar, get_type_hints
 
 import numpy as np
 
@@ -92,6 +92,8 @@ class Args:
     """1: print SB3's training statistics"""
 
 
+_D = TypeVar("_D")
+
 #: Options that may be given together with --resume (the rest come from the run's args.json).
 RESUME_OVERRIDES = ("progress_bar", "tensorboard", "threads", "verbose", "resume")
 
@@ -111,13 +113,31 @@ def field_docs(cls: type) -> dict[str, str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """An argparse parser generated from :class:`Args` (defaults are None: see :func:`parse_args`)."""
+    return build_parser_for(Args, prog="python train.py", description=__doc__.split("\n\n")[0],
+                            choices={"algo": ["ppo", "sac", "td3", "a2c"]}, epilog=OTHER_MODES)
+
+
+#: The other modes of the command (their options: ``python train.py --sweep --help``,
+#: ``python train.py --backend rllib --help``).
+OTHER_MODES = """other modes:
+  --sweep FILE [--num-samples N] [--address ADDR] ...
+                        a Ray Tune sweep of train.py runs (agents.sweep; the scale extra)
+  --backend rllib ...   PPO on RLlib instead of stable-baselines3 (agents.rllib; the scale extra)"""
+
+
+def build_parser_for(cls: type, prog: str, description: str,
+                     choices: dict[str, list[str]] | None = None,
+                     epilog: str | None = None) -> argparse.ArgumentParser:
+    """An argparse parser with a flag per field of the dataclass ``cls``, its docstring as help:
+    bools get ``--x/--no-x``, ``env_kwargs`` takes JSON; every default is None, so that
+    :func:`parse_args_for` can tell which were given."""
     parser = argparse.ArgumentParser(
-        prog="python train.py", description=__doc__.split("\n\n")[0],
+        prog=prog, description=description, epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    docs = field_docs(Args)
-    hints = get_type_hints(Args)
-    defaults = Args()
-    for f in dataclasses.fields(Args):
+    docs = field_docs(cls)
+    hints = get_type_hints(cls)
+    defaults = cls()
+    for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
         kind = hints[f.name]
         default = getattr(defaults, f.name)
@@ -130,8 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
         if f.name == "env_kwargs":
             kw["type"] = _json_object
             kw["metavar"] = "JSON"
-        elif f.name == "algo":
-            kw["choices"] = ["ppo", "sac", "td3", "a2c"]
+        elif choices and f.name in choices:
+            kw["choices"] = choices[f.name]
         elif kind in (int, int | None):
             kw["type"] = int
         else:
@@ -156,9 +176,16 @@ def _json_object(text: str) -> dict[str, Any]:
 
 def parse_args(argv: Sequence[str] | None = None) -> tuple[Args, set[str]]:
     """The arguments, and the names of those given explicitly on the command line."""
-    ns = build_parser().parse_args(argv)
+    return parse_args_for(Args, build_parser(), argv)
+
+
+def parse_args_for(cls: type[_D], parser: argparse.ArgumentParser,
+                   argv: Sequence[str] | None = None) -> tuple[_D, set[str]]:
+    """``cls`` from the command line parsed by ``parser`` (from :func:`build_parser_for`), and
+    the names of the fields given explicitly."""
+    ns = parser.parse_args(argv)
     given = {k for k, v in vars(ns).items() if v is not None}
-    return Args(**{k: getattr(ns, k) for k in given}), given
+    return cls(**{k: getattr(ns, k) for k in given}), given
 
 
 @dataclass
@@ -487,8 +514,16 @@ def _init_from(model: Any, vecnorm: Any, path: Path, algo: Any, common: Any) -> 
     raise TrainError(f"--init-from: no VecNormalize statistics beside {path}")
 
 
-def main(argv: Sequence[str] | None = None) -> RunResult:
-    """Train (or resume) as the command line says; return where everything went."""
+#: ``on_event(kind, record)`` of :func:`main`: kind ``"evaluation"`` after each periodic evaluation
+#: (record: ``num_timesteps``, ``success_rate`` (None without one), ``mean_reward``,
+#: ``wall_time_s``, ``run_dir``) and ``"checkpoint"`` after each checkpoint (``num_timesteps``,
+#: ``checkpoint``: its JSON, ``run_dir``). A Ray Tune trial reports through it (agents.sweep).
+EventHook = Callable[[str, dict[str, Any]], None]
+
+
+def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None) -> RunResult:
+    """Train (or resume) as the command line says; return where everything went. ``on_event``:
+    see :data:`EventHook`."""
     cli, given = parse_args(argv)
     resumed = cli.resume is not None
     if resumed:
@@ -602,9 +637,13 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
         return prior_wall + time.time() - t0
 
     def checkpoint(interrupted: bool = False) -> Path:
-        return save_checkpoint(run_dir, model, vecnorm, interrupted=interrupted,
+        meta = save_checkpoint(run_dir, model, vecnorm, interrupted=interrupted,
                                save_replay_buffer=args.save_replay_buffer and algo.off_policy,
                                wall_time_s=wall(), keep=args.keep_checkpoints)
+        if on_event is not None:
+            on_event("checkpoint", {"num_timesteps": int(model.num_timesteps),
+                                    "checkpoint": str(meta), "run_dir": str(run_dir)})
+        return meta
 
     def started() -> None:
         _status(run_dir, "training", num_timesteps=int(model.num_timesteps), total_timesteps=total)
@@ -618,6 +657,14 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
     best: dict[str, Any] = read_best(run_dir) or {}
 
     def on_eval(success_rate: float, mean_reward: float) -> None:
+        keep_best(success_rate, mean_reward)
+        if on_event is not None:
+            on_event("evaluation", {
+                "num_timesteps": int(model.num_timesteps), "wall_time_s": wall(),
+                "success_rate": None if math.isnan(success_rate) else success_rate,
+                "mean_reward": mean_reward, "run_dir": str(run_dir)})
+
+    def keep_best(success_rate: float, mean_reward: float) -> None:
         key = (-math.inf if math.isnan(success_rate) else success_rate, mean_reward)
         if best and key <= (-math.inf if best["success_rate"] is None else best["success_rate"],
                             best["mean_reward"]):
@@ -706,14 +753,55 @@ def main(argv: Sequence[str] | None = None) -> RunResult:
 
 
 def cli(argv: Sequence[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    mode = other_mode(argv)
+    if mode == "sweep":
+        from agents.sweep import cli as sweep_cli
+
+        return sweep_cli(argv)
+    if mode == "rllib":
+        from agents.rllib import cli as rllib_cli
+
+        return rllib_cli(_without_backend(argv))
     try:
-        result = main(argv)
+        result = main(_without_backend(argv))
     except TrainError as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         return 2
     if result.interrupted:
         return 130 if result.signal == "SIGINT" else 143
     return 0
+
+
+def other_mode(argv: Sequence[str]) -> str | None:
+    """``"sweep"`` for ``--sweep FILE``, ``"rllib"`` for ``--backend rllib``, None for a training
+    run here (``--backend sb3`` or no ``--backend``); exits with a usage error for another."""
+    if any(a == "--sweep" or a.startswith("--sweep=") for a in argv):
+        return "sweep"
+    backend = None
+    for i, a in enumerate(argv):
+        if a == "--backend" and i + 1 < len(argv):
+            backend = argv[i + 1]
+        elif a.startswith("--backend="):
+            backend = a.split("=", 1)[1]
+    if backend in (None, "sb3"):
+        return None
+    if backend == "rllib":
+        return "rllib"
+    print(f"train.py: error: --backend must be sb3 or rllib, got {backend!r}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _without_backend(argv: Sequence[str]) -> list[str]:
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a == "--backend":
+            skip = True
+        elif not a.startswith("--backend="):
+            out.append(a)
+    return out
 
 
 def run_status(run_dir: Path) -> dict[str, Any]:
