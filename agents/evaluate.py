@@ -15,6 +15,7 @@ A controller spec is a heuristic name (``zero``, ``random``, ``pd``, ``sinusoida
 ``chaotic``), optionally with constructor arguments (``pd:kp=5,kd=2``), or ``algo:path`` for a saved
 SB3 model (``ppo``, ``sac``, ``td3``, ``a2c``); VecNormalize statistics saved beside the model
 (``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``) are applied to its observations.
+``rllib:PATH`` is an RLlib PPO run folder or algorithm checkpoint (:mod:`agents.rllib`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ from agents.common import (
     read_json,
 )
 
+#: The controller spec of an RLlib policy (``rllib:RUN_OR_CHECKPOINT``, :mod:`agents.rllib`).
+RLLIB = "rllib"
 #: Normal quantile of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 #: Largest batch the evaluator steps at once (episodes beyond it reuse finished rows).
@@ -315,6 +318,8 @@ def controller_label(spec: str) -> str:
     """A short name for a controller spec (``ppo:runs/x/model.zip`` -> ``ppo:x``,
     ``ppo:runs/x/best_model.zip`` -> ``ppo:x/best``)."""
     name, _, arg = spec.partition(":")
+    if name.lower() == RLLIB and arg:
+        return f"rllib:{Path(arg).name}"
     if name.lower() in {a.value for a in Algo} and arg:
         p = Path(arg)
         stem = p.name[:-4] if p.name.endswith(".zip") else p.name
@@ -339,6 +344,13 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
         if not arg:
             raise ValueError(f"controller {spec!r}: give the model file, as {name}:PATH")
         return SB3Controller.load(name.lower(), arg)
+    if name.lower() == RLLIB:
+        if not arg:
+            raise ValueError(f"controller {spec!r}: give the run or checkpoint folder, as "
+                             f"rllib:PATH")
+        from agents.rllib import RLlibController  # the scale extra
+
+        return RLlibController.load(arg)
     kwargs: dict[str, Any] = {}
     if arg:
         for item in arg.split(","):
@@ -348,7 +360,8 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
             kwargs[key.strip()] = _parse_value(value.strip())
     h = H.Heuristic(name) if name in {x.value for x in H.Heuristic} else None
     if h is None:
-        valid = ", ".join([x.value for x in H.Heuristic] + [f"{a.value}:PATH" for a in Algo])
+        valid = ", ".join([x.value for x in H.Heuristic] + [f"{a.value}:PATH" for a in Algo]
+                          + ["rllib:PATH"])
         raise ValueError(f"unknown controller {spec!r}; valid: {valid}")
     if h is H.Heuristic.RANDOM:
         kwargs.setdefault("seed", seed)
