@@ -401,6 +401,9 @@ def run_trial(config: dict[str, Any], spec: dict[str, Any]) -> None:
         else:
             argv = ["--resume", str(run_dir), *common_flags]
     else:
+        # A trial restarted without a checkpoint (interrupted before its first one) finds its
+        # earlier attempt's folder in the same trial working directory: it starts again from step 0.
+        shutil.rmtree(run_dir, ignore_errors=True)
         entry = apply_params(spec["base"], config.get("params", {}))
         hp_file = Path.cwd() / f"hyperparams-{ctx.get_trial_id()}.yml"
         write_best_yaml(hp_file, spec["env"], entry, f"trial {ctx.get_trial_id()}")
