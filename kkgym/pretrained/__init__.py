@@ -136,6 +136,11 @@ def _fmt(v: Any, digits: int = 3) -> str:
     return str(v)
 
 
+def _pct(v: Any) -> str:
+    """A fraction as a percentage with one decimal ("-" when missing)."""
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * float(v):.1f}"
+
+
 def _count(v: Any) -> str:
     return f"{v:,}" if isinstance(v, int) else "-"
 
@@ -243,9 +248,8 @@ def model_card(entry: Mapping[str, Any]) -> str:
         "",
         "| figure | value |",
         "|---|---|",
-        f"| success (95 % Wilson interval) | {_fmt(100 * ev.get('success_rate', math.nan), 4)} % "
-        f"[{_fmt(100 * (lo if lo is not None else math.nan), 4)}, "
-        f"{_fmt(100 * (hi if hi is not None else math.nan), 4)}] |",
+        f"| success (95 % Wilson interval) | {_pct(ev.get('success_rate'))} % "
+        f"[{_pct(lo)}, {_pct(hi)}] |",
     ]
     if entry.get("target_success") is not None:
         target = 100 * float(entry["target_success"])
@@ -272,8 +276,9 @@ def model_card(entry: Mapping[str, Any]) -> str:
         regimes = ", ".join(f"{r} {100 * f:.1f} %" for r, f in ev["regimes"].items())
         lines.append(f"| regimes named by the classifier | {regimes} |")
     if ev.get("lyapunov_median") is not None:
+        ci = ev.get("lyapunov_ci95") or (None, None)
         lines.append(f"| largest Lyapunov exponent (median, 95 % interval) | "
-                     f"{_fmt(ev['lyapunov_median'])} {ev.get('lyapunov_ci95')} /s |")
+                     f"{_fmt(ev['lyapunov_median'])} [{_fmt(ci[0])}, {_fmt(ci[1])}] /s |")
     versions = entry.get("versions") or {}
     lines += [
         "",

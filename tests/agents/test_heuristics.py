@@ -26,6 +26,7 @@ ALL = [
     H.ZigzagTilt(),
     H.SwingOscillator(),
     H.ChaoticTilt(seed=1),
+    H.ChaotifyingTilt(),
 ]
 
 
@@ -106,7 +107,7 @@ def test_zero_torque_from_60_degrees_fails(seed: int) -> None:
 
 
 def test_pd_success_on_seeded_episodes() -> None:
-    from agents.evaluate import run_episodes
+    from kkgym.agents.evaluate import run_episodes
 
     eps = run_episodes(H.PDLeveler(), "FallingTorus-v0", 20, seed=0)
     assert sum(e.success for e in eps) >= 19
@@ -305,6 +306,45 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
         H.ChaoticTilt().predict(obs, state=np.zeros((3, 3)))
 
 
+def test_chaotifying_tilt_folds_the_measured_velocity_and_is_time_free() -> None:
+    rng = np.random.default_rng(5)
+    _, obs = _rotation_obs(rng, 100)
+    c = H.ChaotifyingTilt(amplitude_deg=14.0, epsilon=0.0075)
+    h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
+    v = 0.25 * H.world_horizontal_velocity(obs)
+    np.testing.assert_allclose(h, math.sin(math.radians(14.0)) * np.sin(v / 0.0075), rtol=1e-12)
+    a1 = c.predict(obs, state=np.zeros(100, dtype=np.int64))[0]
+    a2 = c.predict(obs, state=np.full(100, 700))[0]
+    np.testing.assert_array_equal(a1, a2)  # a function of the observation alone
+
+
+def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
+    """The closed loop of ChaotifyingTilt diverges from a twin displaced by 1e-4 (lambda ~ 1.7 /s);
+    ChaoticTilt's Lorenz target ignores the torus, so its twins converge onto the same forced
+    path (lambda ~ -0.7 /s, the glide's relaxation), although both paths are classified chaotic
+    (test above)."""
+    from kkgym.agents.evaluate import measure_lyapunov
+
+    env_id = "FallingTorusChaotic-v0"
+    dt = gym.make(env_id).unwrapped.config.control_dt
+    chaotified = measure_lyapunov(H.ChaotifyingTilt(control_dt=dt), env_id, 3, seed=20_000)
+    assert all(r.exponent > 1.0 and r.positive for r in chaotified), chaotified
+    lorenz = measure_lyapunov(H.ChaoticTilt(control_dt=dt), env_id, 3, seed=20_000)
+    assert all(r.exponent < -0.3 for r in lorenz), [r.exponent for r in lorenz]
+
+
+def test_the_pd_leveler_is_a_stable_fixed_point_from_any_reset_option() -> None:
+    """Twin runs from reset(options=...): a 20-degree tilt levelled by the PD law is a stable fixed
+    point of the torus's closed loop, so its largest exponent is negative."""
+    from kkgym.agents.evaluate import lyapunov_env_factory
+    from kkgym.regimes import lyapunov_exponents
+
+    env_id = "FallingTorusChaotic-v0"
+    res = lyapunov_exponents(H.PDLeveler(), lyapunov_env_factory(env_id), [0, 1],
+                             options={"tilt_deg": 20.0, "omega": (0.05, 0.0, 0.05)})
+    assert all(r.exponent < -0.005 and r.duration > 50.0 for r in res), res
+
+
 @pytest.mark.parametrize(("make", "message"), [
     (lambda: H.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
     (lambda: H.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
@@ -313,6 +353,8 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
     (lambda: H.SwingOscillator(kp=float("nan")), "kp"),
     (lambda: H.ChaoticTilt(time_scale=0.0), "time_scale"),
     (lambda: H.ChaoticTilt(seed=1.5), "seed"),
+    (lambda: H.ChaotifyingTilt(epsilon=0.0), "epsilon"),
+    (lambda: H.ChaotifyingTilt(amplitude_deg=-1.0), "amplitude_deg"),
 ])
 def test_closed_loop_inducers_reject_bad_arguments(make, message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=message):
@@ -325,13 +367,14 @@ REGIME_CASES = [
     ("FallingTorusZigzag-v0", "zigzag_tilt", "zigzag"),
     ("FallingTorusZigzag-v0", "swing", "zigzag"),
     ("FallingTorusChaotic-v0", "chaotic_tilt", "chaotic"),
+    ("FallingTorusChaotic-v0", "chaotifying_tilt", "chaotic"),
 ]
 
 
 @pytest.mark.parametrize(("env_id", "spec", "regime"), REGIME_CASES,
                          ids=[f"{c[1]}-{c[2]}" for c in REGIME_CASES])
 def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: str) -> None:
-    from agents.evaluate import make_controller, run_episodes
+    from kkgym.agents.evaluate import make_controller, run_episodes
 
     eps = run_episodes(make_controller(spec, env_id), env_id, 16, seed=20_000)
     assert sum(e.regime == regime for e in eps) >= 15, [e.regime for e in eps]
@@ -339,7 +382,7 @@ def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: 
 
 @pytest.mark.parametrize("env_id", ["FallingTorusZigzag-v0", "FallingTorusChaotic-v0"])
 def test_zero_torque_rarely_gives_the_regime(env_id: str) -> None:
-    from agents.evaluate import run_episodes, target_regime
+    from kkgym.agents.evaluate import run_episodes, target_regime
 
     eps = run_episodes(H.ZeroTorque(), env_id, 16, seed=20_000)
     assert sum(e.regime == target_regime(env_id) for e in eps) <= 1, [e.regime for e in eps]

@@ -82,7 +82,7 @@ def test_shipped_cards_are_generated_from_the_manifest() -> None:
     for p in P.list():
         text = p.card.read_text()
         lo, hi = p.success_ci95
-        assert f"[{100 * lo:.4g}, {100 * hi:.4g}]" in text, p.name
+        assert f"{100 * p.success_rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]" in text, p.name
         assert f"python train.py --algo {p.algo} --env {p.env_id}" in text
         assert f'kkgym.pretrained.load("{p.env_id}", algo="{p.algo}")' in text
         assert f"{p.training_steps:,} environment steps" in text
