@@ -26,7 +26,8 @@ def test_list_is_the_manifest_and_every_file_ships() -> None:
         assert p.model.is_file() and p.card.is_file(), p.name
         assert p.vecnormalize is None or p.vecnormalize.is_file(), p.name
         assert p.model.parent == P.FOLDER
-        assert 0.0 <= p.success_ci95[0] <= p.success_rate <= p.success_ci95[1] <= 1.0
+        lo, hi = p.success_ci95  # the Wilson bounds, to rounding (a lower bound of 1.7e-18 at 0 %)
+        assert -1e-12 <= lo <= p.success_rate + 1e-12 and p.success_rate <= hi + 1e-12 <= 1.0 + 2e-12, p.name
     assert {p.algo for p in P.list("FallingTorus-v0")} >= {"ppo", "sac", "td3"}
     assert all(p.env_id == "FallingTorusZigzag-v0" for p in P.list("FallingTorusZigzag-v0"))
     assert [p.name for p in P.list(algo="SAC")] == ["sac-FallingTorus-v0"]
