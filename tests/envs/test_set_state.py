@@ -75,7 +75,7 @@ def test_set_state_renormalises_the_quaternion() -> None:
     (lambda s: np.r_[s[:6], 1.01 * s[6:10], s[10:]], "unit quaternion"),
     (lambda s: np.r_[s[:12], 0.0], "bottom"),
     (lambda s: np.r_[[2.0, 0.0, 0.0], s[3:]], r"\|U\|"),
-    (lambda s: np.r_[s[:3], [0.0, 0.0, 50.0], s[6:]], "rotational energy"),
+    (lambda s: np.r_[s[:3], [0.0, 0.0, 50.0], s[6:]], r"\|Omega3\| = 50.0 rad/s exceeds the observation"),
     (lambda s: np.r_[s[:12], 1e3], "height"),
 ])
 def test_set_state_rejects_bad_states(change: object, match: str) -> None:
