@@ -1,4 +1,5 @@
-"""kkgym's physics layer: the Kelvin–Kirchhoff–Euler model of a falling torus (PHYSICS.md).
+"""kkgym's physics layer: the Kelvin–Kirchhoff–Euler model of a falling torus (PHYSICS.md), and
+Kirchhoff's equations with the torus's own added mass (``TorusParams(model="kirchhoff")``).
 
 Pure functions over arrays; no Gymnasium here. See ``docs/physics.md``.
 """
@@ -23,8 +24,11 @@ from kkgym.physics.kernel import (
 from kkgym.physics.params import (
     N_PARAMS,
     PRESETS,
+    AddedMassModel,
+    CirculationModel,
     InertiaModel,
     MemoryMode,
+    Model,
     P,
     TorqueModel,
     TorusParams,
@@ -43,7 +47,8 @@ from kkgym.physics.state import (
 
 __all__ = [
     "B_P", "B_STATUS", "B_T", "B_U", "B_WIDTH", "B_Y", "FLYING", "LANDED", "NUMERICAL_ERROR",
-    "N_PARAMS", "N_STATE", "PRESETS", "InertiaModel", "MemoryMode", "P", "S", "TorqueModel",
+    "N_PARAMS", "N_STATE", "PRESETS", "AddedMassModel", "CirculationModel", "InertiaModel",
+    "MemoryMode", "Model", "P", "S", "TorqueModel",
     "TorusParams", "advance", "advance_parallel", "clearance", "make_state", "new_buffer", "preset",
     "quat_from_axis_angle", "quat_from_tilt", "quat_mul", "rhs", "rhs_py", "rotation_matrix",
     "tilt_of",

@@ -148,3 +148,45 @@ def landing_time_straight(z0: float, tilt: float, params: TorusParams) -> float:
     if params.gamma < 1.0:
         raise ValueError(f"a rising torus (gamma={params.gamma!r} < 1) never lands")
     return math.sqrt(2.0 * gap / params.initial_acceleration)
+
+
+# ----- the Kirchhoff model (docs/physics.md §10) ----------------------------------------------------
+
+
+def kirchhoff_integrals(params: TorusParams, y: ArrayLike, t: float = 0.0,
+                        g: float | None = None) -> tuple[float, Array, Array]:
+    """Kirchhoff's integrals of a state y (13,) of the ideal model (no viscosity, drag or
+    circulation): the energy 1/2 U.P + 1/2 Omega.L + (m - m_f) g z (J; g defaults to params.g, pass
+    0 without gravity), the world-frame impulse R P (kg m/s) and the world-frame angular impulse
+    R L + X x R P (kg m^2/s, about the world origin), with P = diag(M1, M1, M3) U and
+    L = diag(J1, J1, J3) Omega. Without gravity all three are conserved; with it, the energy and the
+    horizontal impulse."""
+    from kkgym.physics.state import rotation_matrix
+
+    s = np.asarray(y, dtype=np.float64)
+    m1, m3 = params.kirchhoff_masses(t)
+    U, W, X = s[0:3], s[3:6], s[10:13]
+    Pb = np.array([m1, m1, m3]) * U
+    Lb = np.array([params.J1, params.J1, params.J3]) * W
+    R = rotation_matrix(s[6:10])
+    Pw = R @ Pb
+    gz = params.g if g is None else g
+    energy = 0.5 * float(U @ Pb) + 0.5 * float(W @ Lb) + (params.m - params.m_f) * gz * float(X[2])
+    return energy, Pw, R @ Lb + np.cross(X, Pw)
+
+
+def munk_pendulum_period(params: TorusParams, impulse: float, theta0: float) -> float:
+    """Period (s) of the ideal Kirchhoff rocking of a torus that translates with impulse |P|
+    (kg m/s) and starts at rest at angle theta0 (rad) between its axis and P (docs/physics.md §10.3).
+
+    With P fixed in the world and Omega about the in-plane axis normal to P and e3, the Munk moment
+    gives J1 theta'' = -P^2 (1/M1 - 1/M3) sin(theta) cos(theta): a pendulum in phi = 2 theta with
+    small-angle frequency omega0^2 = P^2 (1/M1 - 1/M3) / J1, so the period is 4 K(sin^2 theta0) /
+    omega0 (K the complete elliptic integral of the first kind, parameter m = k^2). theta = 0 is
+    broadside (stable when M3 > M1), theta = pi/2 edgewise (unstable); from near edgewise the torus
+    turns broadside in a quarter period."""
+    from scipy.special import ellipk
+
+    m1, m3 = params.kirchhoff_masses()
+    w0 = math.sqrt(impulse * impulse * (1.0 / m1 - 1.0 / m3) / params.J1)
+    return 4.0 * float(ellipk(math.sin(theta0) ** 2)) / w0

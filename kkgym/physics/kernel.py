@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym.physics.params import N_PARAMS, P
+from kkgym.physics.params import N_PAPER_PARAMS, N_PARAMS, P
 from kkgym.physics.state import N_STATE, S
 
 Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
@@ -57,6 +57,9 @@ _GAMMA, _G, _I1, _I3 = int(P.GAMMA), int(P.G), int(P.I1), int(P.I3)
 _C1, _C3, _BU, _DC, _TAU = int(P.C1), int(P.C3), int(P.BU), int(P.DELTA_COEF), int(P.TAU)
 _KC, _DAX, _DIP, _R, _r = int(P.K_CIRC), int(P.DRAG_AX), int(P.DRAG_IP), int(P.R), int(P.r)
 _INVM, _INV_I1, _INV_I3 = int(P.INV_M_FIXED), int(P.INV_I1), int(P.INV_I3)
+_MODEL, _K1, _K3, _IMU1, _IMU3 = int(P.MODEL), int(P.K1), int(P.K3), int(P.INV_MU1), int(P.INV_MU3)
+_MUNK, _DJ, _INV_J1, _INV_J3 = int(P.MUNK), int(P.DJ), int(P.INV_J1), int(P.INV_J3)
+_LT, _LR, _ROTU, _ROTW = int(P.LIFT_T), int(P.LIFT_R), int(P.ROT_U), int(P.ROT_W)
 
 # No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it (the
 # vectorised block path below computes bit for bit what the scalar path does). error_model="numpy":
@@ -185,11 +188,82 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool
     )
 
 
+@_jit_inline
+def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool = False) -> Vec:
+    """dy/dt of the Kirchhoff model (docs/physics.md §10) at (t, y), body torque (u0, u1, u2) N m.
+
+    Per unit displaced mass m_f, with mu1 = gamma + k1 + B_U delta, mu3 = gamma + k3 + B_U delta:
+    mu dU/dt = -Omega x (mu U) + f (Kirchhoff's momentum equation; P = m_f mu U), and
+    J dOmega/dt = -Omega x (J Omega) - U x (M_a U) + T (the Munk moment in the second term)."""
+    v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
+
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+    gamma = p[_GAMMA]
+    g = p[_G]
+    dk = p[_K3] - p[_K1]  # (mu3 - mu1), the memory term being isotropic
+    if fixed or not p[_TAU] < 0.0:
+        im1 = p[_IMU1]
+        im3 = p[_IMU3]
+    else:  # ELAPSED memory: tau = t
+        bd = p[_BU] * p[_DC] * math.sqrt(t if t > 0.0 else 0.0)
+        im1 = 1.0 / (gamma + p[_K1] + bd)
+        im3 = 1.0 / (gamma + p[_K3] + bd)
+    r31 = 1.0 + dk * im1  # mu3 / mu1
+    r13 = 1.0 - dk * im3  # mu1 / mu3
+
+    # Quasi-steady forces per m_f: incidence-dependent drag along -U, circulation from incidence
+    # (perpendicular to U, in the plane of U and e3) and from rocking (Omega_ip x U).
+    s2 = v1 * v1 + v2 * v2
+    sp = math.sqrt(s2 + v3 * v3)
+    iv = 1.0 / sp if sp > 0.0 else 0.0
+    cd = (p[_DAX] * v3 * v3 + p[_DIP] * s2) * iv
+    ft = -p[_LT] * v3 * iv
+    lr = p[_LR]
+    buoy = -(gamma - 1.0) * g
+    f1 = buoy * r20 - cd * v1 - ft * v3 * v1 + lr * w2 * v3
+    f2 = buoy * r21 - cd * v2 - ft * v3 * v2 - lr * w1 * v3
+    f3 = buoy * r22 + p[_KC] * g - cd * v3 + ft * s2 + lr * (w1 * v2 - w2 * v1)
+
+    # Rocking damping: the viscous c1 of (9), and the tube's cross-flow drag (strip theory).
+    cr = p[_C1] + p[_ROTU] * abs(v3) + p[_ROTW] * math.sqrt(w1 * w1 + w2 * w2)
+    dj = p[_DJ]
+    mk = p[_MUNK]
+    ij1 = p[_INV_J1]
+    return (
+        f1 * im1 - r31 * w2 * v3 + w3 * v2,
+        f2 * im1 - w3 * v1 + r31 * w1 * v3,
+        f3 * im3 - r13 * (w1 * v2 - w2 * v1),
+        (dj * w2 * w3 - mk * v2 * v3 - cr * w1 + u0) * ij1,
+        (-dj * w1 * w3 + mk * v1 * v3 - cr * w2 + u1) * ij1,
+        (-p[_C3] * w3 + u2) * p[_INV_J3],
+        0.5 * (-qx * w1 - qy * w2 - qz * w3),
+        0.5 * (qw * w1 + qy * w3 - qz * w2),
+        0.5 * (qw * w2 + qz * w1 - qx * w3),
+        0.5 * (qw * w3 + qx * w2 - qy * w1),
+        r00 * v1 + r01 * v2 + r02 * v3,
+        r10 * v1 + r11 * v2 + r12 * v3,
+        r20 * v1 + r21 * v2 + r22 * v3,
+    )
+
+
 @_jit_rows
 def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.float64],
         out: NDArray[np.float64]) -> None:
-    """dy/dt at (t, y) for one state (13,), params (N_PARAMS,), torque (3,) N m, into ``out`` (13,)."""
-    _store(_f(t, _load(y), p, u[0], u[1], u[2]), out)
+    """dy/dt at (t, y) for one state (13,), params (N_PARAMS,), torque (3,) N m, into ``out`` (13,);
+    the Kirchhoff model's when p[P.MODEL] is 1."""
+    if p.shape[0] > _MODEL and p[_MODEL] != 0.0:
+        _store(_f_k(t, _load(y), p, u[0], u[1], u[2]), out)
+    else:
+        _store(_f(t, _load(y), p, u[0], u[1], u[2]), out)
 
 
 @_jit_inline
@@ -200,6 +274,17 @@ def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
     k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2, fixed)
     k3 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2, fixed)
     k4 = _f(t + h, _axpy(y, h, k3), p, u0, u1, u2, fixed)
+    return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
+
+
+@_jit_inline
+def _rk4_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
+           fixed: bool = False) -> Vec:
+    """:func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k`."""
+    k1 = _f_k(t, y, p, u0, u1, u2, fixed)
+    k2 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2, fixed)
+    k3 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2, fixed)
+    k4 = _f_k(t + h, _axpy(y, h, k3), p, u0, u1, u2, fixed)
     return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -228,6 +313,25 @@ def _rate_coefficients(p: ParamVec) -> tuple[float, float, float, float]:
     d = STEP_ANGLE / STEP_DECAY
     return (1.0 + abs(p[_I1] - p[_I3]) * p[_INV_I1], (p[_C1] * p[_INV_I1] + p[_C3] * p[_INV_I3]) * d,
             2.0 * p[_DAX] / mmin * d, 4.0 * p[_DIP] / mmin * d)
+
+
+@_jit_inline
+def _rate_coefficients_k(p: ParamVec) -> tuple[float, float, float, float]:
+    """:func:`_rate_coefficients` of the Kirchhoff model, in the same form (rate = rc0 |Omega|_1 +
+    rc1 + rc2 |v3| + rc3 (|v1| + |v2|)), the memory term left out (it only slows the rates):
+    rotation with precession, the Omega x (mu U) turning of U, rocking lift and the quadratic rocking
+    damping per |Omega|; the viscous decay; the Munk coupling of U and Omega (the geometric mean
+    of its two off-diagonal Jacobian blocks), drag and lift linearised, and the fall-speed rocking
+    damping per |U|."""
+    d = STEP_ANGLE / STEP_DECAY
+    mmin = p[_GAMMA] + min(p[_K1], p[_K3])
+    ratio = (p[_GAMMA] + max(p[_K1], p[_K3])) / mmin
+    ij1 = p[_INV_J1]
+    rw = 1.0 + abs(p[_DJ]) * ij1 + ratio + p[_LR] / mmin + 2.0 * p[_ROTW] * ij1 * d
+    rd = (p[_C1] * ij1 + p[_C3] * p[_INV_J3]) * d
+    ru = math.sqrt(abs(p[_MUNK]) * ij1 * (ratio + p[_LR] / mmin)) \
+        + (3.0 * (p[_DAX] + p[_DIP]) + 2.0 * p[_LT]) / mmin * d
+    return (rw, rd, ru + p[_ROTU] * ij1 * d, ru)
 
 
 @_jit_inline
@@ -276,8 +380,9 @@ B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 colum
 B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
 B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
 B_WIDTH = B_P + N_PARAMS
-if N_PARAMS != 17:  # load_params below spells out each column
-    raise ImportError(f"kernel.load_params is written for 17 parameters, the layout has {N_PARAMS}")
+if N_PAPER_PARAMS != 17 or N_PARAMS != 30:  # load_params and load_params_all spell out each column
+    raise ImportError(f"kernel.load_params is written for 17 (30) parameters, the layout has "
+                      f"{N_PAPER_PARAMS} ({N_PARAMS})")
 
 
 @_jit_inline
@@ -296,105 +401,145 @@ def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
             b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16])
 
 
+@_jit_inline
+def load_params_all(b: NDArray[np.float64], i: int) -> ParamVec:
+    """Row i's packed parameters, the Kirchhoff model's included (a tuple, as load_params)."""
+    o = B_P
+    return (b[i, o], b[i, o + 1], b[i, o + 2], b[i, o + 3], b[i, o + 4], b[i, o + 5], b[i, o + 6],
+            b[i, o + 7], b[i, o + 8], b[i, o + 9], b[i, o + 10], b[i, o + 11], b[i, o + 12],
+            b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16], b[i, o + 17], b[i, o + 18],
+            b[i, o + 19], b[i, o + 20], b[i, o + 21], b[i, o + 22], b[i, o + 23], b[i, o + 24],
+            b[i, o + 25], b[i, o + 26], b[i, o + 27], b[i, o + 28], b[i, o + 29])
+
+
 @_jit_rows
 def row_clearance(b: NDArray[np.float64], i: int) -> float:
     """:func:`clearance` of row i of a batch buffer, m."""
     return _clearance(_load_row(b, i), load_params(b, i))
 
 
+def _row_integrator(step: Callable[..., Vec], step_called: Callable[..., Vec],
+                    load: Callable[..., ParamVec],
+                    rates: Callable[[ParamVec], tuple[float, float, float, float]]
+                    ) -> Callable[[NDArray[np.float64], int, float, int, bool], None]:
+    """The body of :func:`advance_row` for one model: its RK4 step (inlined in the step loop, and
+    called, not inlined, where contact is located: the same arithmetic, done once an episode), its
+    parameter loader and its rate coefficients (compile-time constants of the closure). One body
+    serves both models, and each compiled function holds only its own model's arithmetic:
+    compiling both models' inlined right-hand sides into one function took five times as long, and
+    each inlined RK4 step costs ~5 s of compile time."""
+
+    def advance_model_row(b: NDArray[np.float64], i: int, h: float, nsub: int,
+                          land: bool) -> None:
+        p = load(b, i)
+        rc = rates(p)
+        u0 = b[i, B_U]
+        u1 = b[i, B_U + 1]
+        u2 = b[i, B_U + 2]
+        t = b[i, B_T]
+        v = _load_row(b, i)
+        status = FLYING
+        if not (math.isfinite(t) and _finite(v)):
+            b[i, B_STATUS] = NUMERICAL_ERROR
+            return
+        # The lowest point is at least z - R - r above the bottom: far from it, skip the exact test.
+        near = p[_R] + p[_r]
+        for _ in range(nsub):
+            k = _subdivision(v, rc, h)
+            while status == FLYING:
+                if k > MAX_SUBDIVISION:
+                    status = NUMERICAL_ERROR
+                    break
+                # Try the substep as k steps of h/k. The rate bound is read at the start of each step;
+                # a step that ends where the bound asks for finer steps (the torus spun up, or drag
+                # grew from rest) is not trusted: the substep is redone with twice as many steps.
+                hk = h / k
+                w = v
+                tw = t
+                redo = False
+                for _i in range(k):
+                    wn = step(tw, w, p, u0, u1, u2, hk)
+                    if _subdivision(wn, rc, hk) > 1:
+                        redo = True
+                        break
+                    if land and wn[12] <= near and _clearance(wn, p) <= 0.0:
+                        # Contact inside this step: the root of g(s) = clearance after an RK4 step of
+                        # length s from the state before, by the Illinois variant of regula falsi
+                        # (superlinear, and it keeps the bracket: g(lo) > 0 >= g(hi)), falling back
+                        # to bisection where the secant point is not strictly inside the bracket.
+                        # g(0) > 0: the step started above the bottom (flying). The contact state is
+                        # the one at hi, touching or just past contact, as bisection gave it, in
+                        # ~8 RK4 steps instead of ~53.
+                        lo = 0.0
+                        glo = _clearance(w, p)
+                        hi = hk
+                        ghi = _clearance(wn, p)
+                        side = 0
+                        tol = CONTACT_TOL * hk
+                        for _b in range(CONTACT_ITERS):
+                            if hi - lo <= tol or ghi == 0.0:
+                                break
+                            mid = hi - ghi * ((hi - lo) / (ghi - glo))
+                            if not (lo < mid < hi):
+                                mid = 0.5 * (lo + hi)
+                                if mid <= lo or mid >= hi:
+                                    break
+                            g = _clearance(step_called(tw, w, p, u0, u1, u2, mid), p)
+                            if g <= 0.0:
+                                hi = mid
+                                ghi = g
+                                if side < 0:  # hi moved twice running: halve the stale end's value
+                                    glo *= 0.5
+                                side = -1
+                            else:
+                                lo = mid
+                                glo = g
+                                if side > 0:
+                                    ghi *= 0.5
+                                side = 1
+                        w = step_called(tw, w, p, u0, u1, u2, hi)
+                        tw += hi
+                        status = LANDED
+                        break
+                    w = wn
+                    tw += hk
+                if redo:
+                    k *= 2
+                    continue
+                v = w
+                t = tw
+                break
+            if status != FLYING:
+                break
+        # Non-finite values propagate through every later stage (and make the step check above ask for
+        # ever finer steps), so one test per call suffices; the row then keeps the state it had when
+        # the call began.
+        if status == NUMERICAL_ERROR or not _finite(v):
+            b[i, B_STATUS] = NUMERICAL_ERROR
+            return
+        for j in range(N_STATE):
+            b[i, j] = v[j]
+        b[i, B_T] = t
+        b[i, B_STATUS] = status
+
+    return advance_model_row
+
+
+_rk4_called = _jit_rows(_rk4.py_func)
+_rk4_k_called = _jit_rows(_rk4_k.py_func)
+_advance_row_paper = _jit_rows(_row_integrator(_rk4, _rk4_called, load_params, _rate_coefficients))
+_advance_row_kirchhoff = _jit_rows(_row_integrator(_rk4_k, _rk4_k_called, load_params_all,
+                                                   _rate_coefficients_k))
+
+
 @_jit_rows
 def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool) -> None:
-    """Advance row i of a batch buffer in place by nsub substeps of h, or until contact."""
-    p = load_params(b, i)
-    u0 = b[i, B_U]
-    u1 = b[i, B_U + 1]
-    u2 = b[i, B_U + 2]
-    t = b[i, B_T]
-    v = _load_row(b, i)
-    rc = _rate_coefficients(p)
-    status = FLYING
-    if not (math.isfinite(t) and _finite(v)):
-        b[i, B_STATUS] = NUMERICAL_ERROR
-        return
-    # The lowest point is at least z - R - r above the bottom: far from it, skip the exact test.
-    near = p[_R] + p[_r]
-    for _ in range(nsub):
-        k = _subdivision(v, rc, h)
-        while status == FLYING:
-            if k > MAX_SUBDIVISION:
-                status = NUMERICAL_ERROR
-                break
-            # Try the substep as k steps of h/k. The rate bound is read at the start of each step;
-            # a step that ends where the bound asks for finer steps (the torus spun up, or drag
-            # grew from rest) is not trusted: the substep is redone with twice as many steps.
-            hk = h / k
-            w = v
-            tw = t
-            redo = False
-            for _i in range(k):
-                wn = _rk4(tw, w, p, u0, u1, u2, hk)
-                if _subdivision(wn, rc, hk) > 1:
-                    redo = True
-                    break
-                if land and wn[12] <= near and _clearance(wn, p) <= 0.0:
-                    # Contact inside this step: the root of g(s) = clearance after an RK4 step of
-                    # length s from the state before, by the Illinois variant of regula falsi
-                    # (superlinear, and it keeps the bracket: g(lo) > 0 >= g(hi)), falling back
-                    # to bisection where the secant point is not strictly inside the bracket.
-                    # g(0) > 0: the step started above the bottom (flying). The contact state is
-                    # the one at hi, touching or just past contact, as bisection gave it, in
-                    # ~8 RK4 steps instead of ~53.
-                    lo = 0.0
-                    glo = _clearance(w, p)
-                    hi = hk
-                    ghi = _clearance(wn, p)
-                    side = 0
-                    tol = CONTACT_TOL * hk
-                    for _b in range(CONTACT_ITERS):
-                        if hi - lo <= tol or ghi == 0.0:
-                            break
-                        mid = hi - ghi * ((hi - lo) / (ghi - glo))
-                        if not (lo < mid < hi):
-                            mid = 0.5 * (lo + hi)
-                            if mid <= lo or mid >= hi:
-                                break
-                        g = _clearance(_rk4(tw, w, p, u0, u1, u2, mid), p)
-                        if g <= 0.0:
-                            hi = mid
-                            ghi = g
-                            if side < 0:  # hi moved twice running: halve the stale end's value
-                                glo *= 0.5
-                            side = -1
-                        else:
-                            lo = mid
-                            glo = g
-                            if side > 0:
-                                ghi *= 0.5
-                            side = 1
-                    w = _rk4(tw, w, p, u0, u1, u2, hi)
-                    tw += hi
-                    status = LANDED
-                    break
-                w = wn
-                tw += hk
-            if redo:
-                k *= 2
-                continue
-            v = w
-            t = tw
-            break
-        if status != FLYING:
-            break
-    # Non-finite values propagate through every later stage (and make the step check above ask for
-    # ever finer steps), so one test per call suffices; the row then keeps the state it had when
-    # the call began.
-    if status == NUMERICAL_ERROR or not _finite(v):
-        b[i, B_STATUS] = NUMERICAL_ERROR
-        return
-    for j in range(N_STATE):
-        b[i, j] = v[j]
-    b[i, B_T] = t
-    b[i, B_STATUS] = status
+    """Advance row i of a batch buffer in place by nsub substeps of h, or until contact (either
+    model: the row's packed P.MODEL chooses)."""
+    if b[i, B_P + _MODEL] != 0.0:
+        _advance_row_kirchhoff(b, i, h, nsub, land)
+    else:
+        _advance_row_paper(b, i, h, nsub, land)
 
 
 # ----- the vectorised block path -------------------------------------------------------------------
@@ -412,8 +557,8 @@ LANES = 8
 #: Most RK4 steps per substep on the block path.
 BLOCK_K = 4
 _WT = N_STATE  # time
-_WP = _WT + 1  # packed params, N_PARAMS rows
-_WU = _WP + N_PARAMS  # torque, 3 rows
+_WP = _WT + 1  # packed params of the paper model, N_PAPER_PARAMS rows
+_WU = _WP + N_PAPER_PARAMS  # torque, 3 rows
 _WRC = _WU + 3  # rate coefficients of _subdivision, 4 rows
 _WNEAR = _WRC + 4  # R + r: below this height contact is possible (the exact test is made there)
 _WACT = _WNEAR + 1  # 1.0 while the lane is on the block path
@@ -531,7 +676,7 @@ def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, 
             ws[j * W + L] = b[i, j]
         t = b[i, B_T]
         ws[_WT * W + L] = t
-        for j in range(N_PARAMS):
+        for j in range(N_PAPER_PARAMS):
             ws[(_WP + j) * W + L] = b[i, B_P + j]
         for j in range(3):
             ws[(_WU + j) * W + L] = b[i, B_U + j]
@@ -587,9 +732,13 @@ def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, 
 @_jit_rows
 def advance_chunk(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
                    h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
-    """Rows rows[start:start + cnt] (cnt <= LANES), on the block path when there are enough of them;
-    ws is a scratch array of WORKSPACE floats."""
-    if cnt < MIN_BLOCK_ROWS:
+    """Rows rows[start:start + cnt] (cnt <= LANES), on the block path when there are enough of them
+    and all are the paper model's (Kirchhoff rows take the scalar path); ws is a scratch array of
+    WORKSPACE floats."""
+    kirchhoff = False
+    for k in range(start, start + cnt):
+        kirchhoff = kirchhoff or b[rows[k], B_P + _MODEL] != 0.0
+    if cnt < MIN_BLOCK_ROWS or kirchhoff:
         for k in range(start, start + cnt):
             advance_row(b, rows[k], h, nsub, land)
     else:

@@ -39,6 +39,40 @@ class TorqueModel(enum.Enum):
     SLENDER_BODY = "slender_body"
 
 
+class Model(enum.Enum):
+    """Which equations of motion (docs/physics.md §2 and §10)."""
+
+    #: The paper's eq. (1)-(2): isotropic added mass 1/2 m_f, no torque from translation. Default.
+    PAPER = "paper"
+    #: Kirchhoff's equations with the torus's anisotropic added mass (Munk moment), incidence-
+    #: dependent drag, quasi-steady circulation and rotational damping (docs/physics.md §10).
+    KIRCHHOFF = "kirchhoff"
+
+
+class AddedMassModel(enum.Enum):
+    """Which added-mass tensor the Kirchhoff model uses (kkgym.physics.added_mass)."""
+
+    #: The exact potential flow around the torus, tabulated against d/D. Default.
+    POTENTIAL = "potential"
+    #: Slender-body strip theory: a33 = m_f, a11 = m_f / 2, A11 = m_f R^2 / 2.
+    STRIP = "strip"
+
+
+class CirculationModel(enum.Enum):
+    """How the Kirchhoff model's quasi-steady circulation (lift) is closed (docs/physics.md §10.2):
+    Andersen, Pesavento & Wang's plate terms, applied to the torus in one of two ways."""
+
+    #: Blade-element (strip) integration of the plate terms over the tube, whose section is a
+    #: circle of chord d: lift from incidence on the planform with the section average 1/2, lift from
+    #: rocking with chord d. Default: the round tube binds little circulation.
+    RING = "ring"
+    #: The torus as a thin perforated disk: the plate terms on its planform, chord D + d (an upper
+    #: bound of its circulation; the closure under which the disk-like regimes appear).
+    DISK = "disk"
+    #: No circulation forces.
+    OFF = "off"
+
+
 class MemoryMode(enum.Enum):
     """How the memory time tau of the Basset-like term B_U delta is chosen (PHYSICS.md §2)."""
 
@@ -68,9 +102,32 @@ class P(enum.IntEnum):
     INV_M_FIXED = 14  # 1 / (gamma + 1/2 + B_U delta) for FIXED memory (unused when ELAPSED), -
     INV_I1 = 15  # 1 / I1, 1/(kg m^2)
     INV_I3 = 16  # 1 / I3, 1/(kg m^2)
+    # The Kirchhoff model's (docs/physics.md §10); zero for the paper's model, whose kernel reads
+    # only the 17 above.
+    MODEL = 17  # 0 = PAPER, 1 = KIRCHHOFF
+    K1 = 18  # in-plane added mass a11 / m_f, -
+    K3 = 19  # axial added mass a33 / m_f, -
+    INV_MU1 = 20  # 1 / (gamma + K1 + B_U delta), FIXED memory, -
+    INV_MU3 = 21  # 1 / (gamma + K3 + B_U delta), FIXED memory, -
+    MUNK = 22  # a33 - a11, kg: the Munk moment is -U x (M_a U)
+    DJ = 23  # J1 - J3, kg m^2 (J = body inertia + added inertia)
+    INV_J1 = 24  # 1 / (I1 + A11), 1/(kg m^2)
+    INV_J3 = 25  # 1 / I3 (A33 = 0), 1/(kg m^2)
+    LIFT_T = 26  # 0.5 rho_f C_T lift_area / m_f, 1/m: circulation from incidence
+    LIFT_R = 27  # 0.5 rho_f C_R lift_chord A_ax / m_f, -: circulation from rocking
+    ROT_U = 28  # pi rho_f C_rot d R^3, kg: rocking damping by the fall speed, N m s per m/s
+    ROT_W = 29  # (4/3) rho_f C_rot d R^4, kg m^2: quadratic rocking damping, N m s^2
 
 
+#: Entries the paper model's kernel reads (P.GAMMA .. P.INV_I3).
+N_PAPER_PARAMS = 17
 N_PARAMS = len(P)
+
+#: Reference values of the Kirchhoff model's quasi-steady coefficients (docs/physics.md §10).
+#: Andersen, Pesavento & Wang (J. Fluid Mech. 541, 65-90, 2005): translational and rotational
+#: circulation of a falling plate, C_T = 1.2 and C_R = pi.
+APW_C_T = 1.2
+APW_C_R = math.pi
 
 
 def _check_positive_finite(name: str, value: float) -> None:
@@ -117,6 +174,14 @@ class TorusParams:
         C_ip: drag coefficient for edge-on (in-plane) motion, -.
         inertia: SOLID_TORUS (true I3) or PAPER (the printed I3).
         torque_model: PAPER ((8), (9) with Table 1) or SLENDER_BODY.
+        model: PAPER (the paper's equations, default) or KIRCHHOFF (docs/physics.md §10). The
+            fields below apply to KIRCHHOFF only.
+        added_mass: POTENTIAL (exact potential flow, default) or STRIP (strip theory).
+        circulation: closure of the quasi-steady circulation (lift): RING (default), DISK or OFF.
+        C_T: translational circulation coefficient (lift from incidence), -.
+        C_R: rotational circulation coefficient (lift from rocking), -.
+        C_rot: cross-flow drag coefficient of the tube in the rocking damping (strip theory), -;
+            applied when ``drag`` is on.
     """
 
     D: float = 0.05
@@ -134,11 +199,17 @@ class TorusParams:
     C_ip: float = 1.0
     inertia: InertiaModel = InertiaModel.SOLID_TORUS
     torque_model: TorqueModel = TorqueModel.PAPER
+    model: Model = Model.PAPER
+    added_mass: AddedMassModel = AddedMassModel.POTENTIAL
+    circulation: CirculationModel = CirculationModel.RING
+    C_T: float = APW_C_T
+    C_R: float = APW_C_R
+    C_rot: float = 1.2
 
     def __post_init__(self) -> None:
         for name in ("D", "d", "gamma", "rho_f", "nu", "g"):
             _check_positive_finite(name, getattr(self, name))
-        for name in ("B_U", "C_ax", "C_ip"):
+        for name in ("B_U", "C_ax", "C_ip", "C_T", "C_R", "C_rot"):
             _check_nonneg_finite(name, getattr(self, name))
         if (
             isinstance(self.k_circ, (bool, np.bool_))
@@ -148,6 +219,11 @@ class TorusParams:
             raise ValueError(f"k_circ must be a finite real number, got {self.k_circ!r}")
         if not isinstance(self.drag, (bool, np.bool_)):
             raise ValueError(f"drag must be True or False, got {self.drag!r}")
+        object.__setattr__(self, "circulation",
+                           _coerce_enum("circulation", self.circulation, CirculationModel))
+        object.__setattr__(self, "model", _coerce_enum("model", self.model, Model))
+        object.__setattr__(self, "added_mass",
+                           _coerce_enum("added_mass", self.added_mass, AddedMassModel))
         object.__setattr__(self, "memory", _coerce_enum("memory", self.memory, MemoryMode))
         object.__setattr__(self, "inertia", _coerce_enum("inertia", self.inertia, InertiaModel))
         object.__setattr__(
@@ -178,6 +254,8 @@ class TorusParams:
         # (a 1e-100 m torus has zero mass in float64): refuse them here, not as a ZeroDivisionError.
         derived = {"m_f": self.m_f, "I1": self.I1, "I3": self.I3, "c1": self.c1, "c3": self.c3,
                    "t_g": self.t_g}
+        if self.model is Model.KIRCHHOFF:
+            derived["J1"] = self.J1
         for key, val in derived.items():
             if not (math.isfinite(val) and val > 0.0):
                 raise ValueError(
@@ -344,6 +422,87 @@ class TorusParams:
             2.0 * abs(self.gamma - 1.0) * self.m_f * self.g / (self.rho_f * self.C_ax * self.A_ax)
         )
 
+    # ----- the Kirchhoff model (docs/physics.md §10) ------------------------------------------------
+    @property
+    def added_mass_coefficients(self) -> tuple[float, float, float]:
+        """(k3, k1, j1) = (a33/m_f, a11/m_f, A11/(m_f R^2)) of the ``added_mass`` option, -."""
+        from kkgym.physics.added_mass import STRIP_THEORY, potential_coefficients
+
+        if self.added_mass is AddedMassModel.STRIP:
+            return STRIP_THEORY
+        return potential_coefficients(self.eps)
+
+    @property
+    def a33(self) -> float:
+        """Added mass for translation along the symmetry axis (broadside), kg."""
+        return self.added_mass_coefficients[0] * self.m_f
+
+    @property
+    def a11(self) -> float:
+        """Added mass for translation in the torus's plane (edgewise), kg."""
+        return self.added_mass_coefficients[1] * self.m_f
+
+    @property
+    def A11(self) -> float:
+        """Added moment of inertia about a diameter (rocking), kg m^2 (about the axis: 0)."""
+        return self.added_mass_coefficients[2] * self.m_f * self.R**2
+
+    @property
+    def J1(self) -> float:
+        """Rocking inertia of body and fluid, I1 + A11, kg m^2."""
+        return self.I1 + self.A11
+
+    @property
+    def J3(self) -> float:
+        """Spin inertia I3: spinning about its axis a body of revolution moves no ideal fluid, kg m^2."""
+        return self.I3
+
+    def kirchhoff_masses(self, t: float = 0.0) -> tuple[float, float]:
+        """(M1, M3): the translational mass matrix diag(M1, M1, M3) = m + M_a + B_U delta m_f of the
+        Kirchhoff model at time t since release (the memory term, isotropic), kg."""
+        b = self.B_U * self.delta_at(t) * self.m_f
+        return self.m + self.a11 + b, self.m + self.a33 + b
+
+    def munk_frequency(self, speed: float) -> float:
+        """Small-angle frequency of the ideal Kirchhoff rocking about a broadside translation at
+        ``speed`` m/s (no gravity, no dissipation), rad/s: omega^2 = P^2 (1/M1 - 1/M3) / J1 with
+        P = M3 speed (docs/physics.md §10.3); at release for ELAPSED memory."""
+        m1, m3 = self.kirchhoff_masses()
+        p = m3 * speed
+        return math.sqrt(p * p * (1.0 / m1 - 1.0 / m3) / self.J1)
+
+    @property
+    def lift_area(self) -> float:
+        """Area on which the lift from incidence acts, m^2: the planform A_ax (DISK), half of it
+        (RING: the blade-element average over the tube at broadside incidence), 0 (OFF)."""
+        if self.circulation is CirculationModel.DISK:
+            return self.A_ax
+        if self.circulation is CirculationModel.RING:
+            return 0.5 * self.A_ax
+        return 0.0
+
+    @property
+    def lift_chord(self) -> float:
+        """Chord of the lift from rocking, m (the force is 1/2 rho_f C_R chord A_ax Omega x U):
+        D + d (DISK), d/2 (RING: the blade-element integral 1/2 rho_f C_R pi R d^2 of sections of
+        chord d), 0 (OFF)."""
+        if self.circulation is CirculationModel.DISK:
+            return self.D_outer
+        if self.circulation is CirculationModel.RING:
+            return 0.5 * self.d
+        return 0.0
+
+    @property
+    def D_outer(self) -> float:
+        """Outer diameter D + d, m."""
+        return self.D + self.d
+
+    @property
+    def I_star(self) -> float:
+        """Dimensionless moment of inertia I1 / (rho_f (D + d)^5), as Field et al.'s I* of a disk
+        (I / (rho_f diameter^5)) with the outer diameter, -."""
+        return self.I1 / (self.rho_f * self.D_outer**5)
+
     # ----- kernel interface ---------------------------------------------------------------------
     def pack(self) -> NDArray[np.float64]:
         """The float64 vector of length ``N_PARAMS`` that the kernel reads (indices :class:`P`)."""
@@ -366,6 +525,23 @@ class TorusParams:
         p[P.INV_M_FIXED] = 1.0 / self.added_mass_factor
         p[P.INV_I1] = 1.0 / self.I1
         p[P.INV_I3] = 1.0 / self.I3
+        if self.model is Model.KIRCHHOFF:
+            k3, k1, _ = self.added_mass_coefficients
+            b = self.B_U * self.delta
+            p[P.MODEL] = 1.0
+            p[P.K1] = k1
+            p[P.K3] = k3
+            p[P.INV_MU1] = 1.0 / (self.gamma + k1 + b)
+            p[P.INV_MU3] = 1.0 / (self.gamma + k3 + b)
+            p[P.MUNK] = self.a33 - self.a11
+            p[P.DJ] = self.J1 - self.J3
+            p[P.INV_J1] = 1.0 / self.J1
+            p[P.INV_J3] = 1.0 / self.J3
+            p[P.LIFT_T] = 0.5 * self.rho_f * self.C_T * self.lift_area / self.m_f
+            p[P.LIFT_R] = 0.5 * self.rho_f * self.C_R * self.lift_chord * self.A_ax / self.m_f
+            if self.drag:
+                p[P.ROT_U] = math.pi * self.rho_f * self.C_rot * self.d * self.R**3
+                p[P.ROT_W] = 4.0 / 3.0 * self.rho_f * self.C_rot * self.d * self.R**4
         return p
 
     def replace(self, **changes: Any) -> TorusParams:
