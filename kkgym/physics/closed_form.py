@@ -190,3 +190,17 @@ def munk_pendulum_period(params: TorusParams, impulse: float, theta0: float) -> 
     m1, m3 = params.kirchhoff_masses()
     w0 = math.sqrt(impulse * impulse * (1.0 / m1 - 1.0 / m3) / params.J1)
     return 4.0 * float(ellipk(math.sin(theta0) ** 2)) / w0
+
+
+def kirchhoff_terminal_speed(params: TorusParams) -> float:
+    """Broadside terminal speed of the Kirchhoff model, m/s: the root of
+    (m - m_f) g = 1/2 rho_f C_ax A_ax V^2 + 8 pi^2 mu R V / L (quadratic and Stokes drag along the
+    axis); the paper model's :func:`flat_terminal_speed` when the Stokes term is dropped."""
+    if not params.drag:
+        return math.inf
+    a = 0.5 * params.rho_f * params.C_ax * params.A_ax
+    b = params.stokes_drag[0]
+    w = abs(params.m - params.m_f) * params.g
+    if a == 0.0:
+        return w / b
+    return (-b + math.sqrt(b * b + 4.0 * a * w)) / (2.0 * a)

@@ -60,6 +60,7 @@ _INVM, _INV_I1, _INV_I3 = int(P.INV_M_FIXED), int(P.INV_I1), int(P.INV_I3)
 _MODEL, _K1, _K3, _IMU1, _IMU3 = int(P.MODEL), int(P.K1), int(P.K3), int(P.INV_MU1), int(P.INV_MU3)
 _MUNK, _DJ, _INV_J1, _INV_J3 = int(P.MUNK), int(P.DJ), int(P.INV_J1), int(P.INV_J3)
 _LT, _LR, _ROTU, _ROTW = int(P.LIFT_T), int(P.LIFT_R), int(P.ROT_U), int(P.ROT_W)
+_SAX, _SIP = int(P.STOKES_AX), int(P.STOKES_IP)
 
 # No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it (the
 # vectorised block path below computes bit for bit what the scalar path does). error_model="numpy":
@@ -220,18 +221,20 @@ def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bo
     r31 = 1.0 + dk * im1  # mu3 / mu1
     r13 = 1.0 - dk * im3  # mu1 / mu3
 
-    # Quasi-steady forces per m_f: incidence-dependent drag along -U, circulation from incidence
-    # (perpendicular to U, in the plane of U and e3) and from rocking (Omega_ip x U).
+    # Quasi-steady forces per m_f: incidence-dependent drag along -U plus the Stokes drag,
+    # circulation from incidence (perpendicular to U, in the plane of U and e3) and from rocking
+    # (Omega_ip x U).
     s2 = v1 * v1 + v2 * v2
     sp = math.sqrt(s2 + v3 * v3)
     iv = 1.0 / sp if sp > 0.0 else 0.0
     cd = (p[_DAX] * v3 * v3 + p[_DIP] * s2) * iv
+    cip = cd + p[_SIP]
     ft = -p[_LT] * v3 * iv
     lr = p[_LR]
     buoy = -(gamma - 1.0) * g
-    f1 = buoy * r20 - cd * v1 - ft * v3 * v1 + lr * w2 * v3
-    f2 = buoy * r21 - cd * v2 - ft * v3 * v2 - lr * w1 * v3
-    f3 = buoy * r22 + p[_KC] * g - cd * v3 + ft * s2 + lr * (w1 * v2 - w2 * v1)
+    f1 = buoy * r20 - cip * v1 - ft * v3 * v1 + lr * w2 * v3
+    f2 = buoy * r21 - cip * v2 - ft * v3 * v2 - lr * w1 * v3
+    f3 = buoy * r22 + p[_KC] * g - (cd + p[_SAX]) * v3 + ft * s2 + lr * (w1 * v2 - w2 * v1)
 
     # Rocking damping: the viscous c1 of (9), and the tube's cross-flow drag (strip theory).
     cr = p[_C1] + p[_ROTU] * abs(v3) + p[_ROTW] * math.sqrt(w1 * w1 + w2 * w2)
@@ -320,15 +323,15 @@ def _rate_coefficients_k(p: ParamVec) -> tuple[float, float, float, float]:
     """:func:`_rate_coefficients` of the Kirchhoff model, in the same form (rate = rc0 |Omega|_1 +
     rc1 + rc2 |v3| + rc3 (|v1| + |v2|)), the memory term left out (it only slows the rates):
     rotation with precession, the Omega x (mu U) turning of U, rocking lift and the quadratic rocking
-    damping per |Omega|; the viscous decay; the Munk coupling of U and Omega (the geometric mean
-    of its two off-diagonal Jacobian blocks), drag and lift linearised, and the fall-speed rocking
-    damping per |U|."""
+    damping per |Omega|; the viscous decay and the Stokes drag; the Munk coupling of U and Omega
+    (the geometric mean of its two off-diagonal Jacobian blocks), drag and lift linearised, and the
+    fall-speed rocking damping per |U|."""
     d = STEP_ANGLE / STEP_DECAY
     mmin = p[_GAMMA] + min(p[_K1], p[_K3])
     ratio = (p[_GAMMA] + max(p[_K1], p[_K3])) / mmin
     ij1 = p[_INV_J1]
     rw = 1.0 + abs(p[_DJ]) * ij1 + ratio + p[_LR] / mmin + 2.0 * p[_ROTW] * ij1 * d
-    rd = (p[_C1] * ij1 + p[_C3] * p[_INV_J3]) * d
+    rd = (p[_C1] * ij1 + p[_C3] * p[_INV_J3] + (p[_SAX] + p[_SIP]) / mmin) * d
     ru = math.sqrt(abs(p[_MUNK]) * ij1 * (ratio + p[_LR] / mmin)) \
         + (3.0 * (p[_DAX] + p[_DIP]) + 2.0 * p[_LT]) / mmin * d
     return (rw, rd, ru + p[_ROTU] * ij1 * d, ru)
@@ -380,8 +383,8 @@ B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 colum
 B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
 B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
 B_WIDTH = B_P + N_PARAMS
-if N_PAPER_PARAMS != 17 or N_PARAMS != 30:  # load_params and load_params_all spell out each column
-    raise ImportError(f"kernel.load_params is written for 17 (30) parameters, the layout has "
+if N_PAPER_PARAMS != 17 or N_PARAMS != 32:  # load_params and load_params_all spell out each column
+    raise ImportError(f"kernel.load_params is written for 17 (32) parameters, the layout has "
                       f"{N_PAPER_PARAMS} ({N_PARAMS})")
 
 
@@ -409,7 +412,8 @@ def load_params_all(b: NDArray[np.float64], i: int) -> ParamVec:
             b[i, o + 7], b[i, o + 8], b[i, o + 9], b[i, o + 10], b[i, o + 11], b[i, o + 12],
             b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16], b[i, o + 17], b[i, o + 18],
             b[i, o + 19], b[i, o + 20], b[i, o + 21], b[i, o + 22], b[i, o + 23], b[i, o + 24],
-            b[i, o + 25], b[i, o + 26], b[i, o + 27], b[i, o + 28], b[i, o + 29])
+            b[i, o + 25], b[i, o + 26], b[i, o + 27], b[i, o + 28], b[i, o + 29], b[i, o + 30],
+            b[i, o + 31])
 
 
 @_jit_rows

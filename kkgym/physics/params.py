@@ -117,6 +117,8 @@ class P(enum.IntEnum):
     LIFT_R = 27  # 0.5 rho_f C_R lift_chord A_ax / m_f, -: circulation from rocking
     ROT_U = 28  # pi rho_f C_rot d R^3, kg: rocking damping by the fall speed, N m s per m/s
     ROT_W = 29  # (4/3) rho_f C_rot d R^4, kg m^2: quadratic rocking damping, N m s^2
+    STOKES_AX = 30  # 8 pi^2 mu R / (L m_f), 1/s: slender-body Stokes drag along the axis
+    STOKES_IP = 31  # 6 pi^2 mu R / (L m_f), 1/s: slender-body Stokes drag in the plane
 
 
 #: Entries the paper model's kernel reads (P.GAMMA .. P.INV_I3).
@@ -472,6 +474,16 @@ class TorusParams:
         return math.sqrt(p * p * (1.0 / m1 - 1.0 / m3) / self.J1)
 
     @property
+    def stokes_drag(self) -> tuple[float, float]:
+        """Viscous (Stokes) resistance of a slender ring to translation along its axis and in its
+        plane, N s/m, to leading order in 1/L (resistive-force theory: normal and tangential
+        coefficients 4 pi mu / L and 2 pi mu / L per length, the method of Johnson & Wu 1979):
+        8 pi^2 mu R / L and 6 pi^2 mu R / L. The Kirchhoff model adds them to the quadratic drag, so
+        that the drag tends to Stokes's at low Reynolds numbers."""
+        c = math.pi**2 * self.mu * self.R / self.L
+        return 8.0 * c, 6.0 * c
+
+    @property
     def lift_area(self) -> float:
         """Area on which the lift from incidence acts, m^2: the planform A_ax (DISK), half of it
         (RING: the blade-element average over the tube at broadside incidence), 0 (OFF)."""
@@ -542,6 +554,8 @@ class TorusParams:
             if self.drag:
                 p[P.ROT_U] = math.pi * self.rho_f * self.C_rot * self.d * self.R**3
                 p[P.ROT_W] = 4.0 / 3.0 * self.rho_f * self.C_rot * self.d * self.R**4
+                p[P.STOKES_AX] = self.stokes_drag[0] / self.m_f
+                p[P.STOKES_IP] = self.stokes_drag[1] / self.m_f
         return p
 
     def replace(self, **changes: Any) -> TorusParams:

@@ -225,7 +225,8 @@ def test_power_balance(circulation: CirculationModel) -> None:
         dE = float(U @ (M * d[0:3]) + W @ (J * d[3:6]))
         s2 = U[0] ** 2 + U[1] ** 2
         V = math.sqrt(s2 + U[2] ** 2)
-        drag_power = -p.m_f * (pk[P.DRAG_AX] * U[2] ** 2 + pk[P.DRAG_IP] * s2) * V
+        drag_power = -p.m_f * ((pk[P.DRAG_AX] * U[2] ** 2 + pk[P.DRAG_IP] * s2) * V
+                               + pk[P.STOKES_AX] * U[2] ** 2 + pk[P.STOKES_IP] * s2)
         wip = math.hypot(W[0], W[1])
         damp = p.c1 + pk[P.ROT_U] * abs(U[2]) + pk[P.ROT_W] * wip
         torque_power = -damp * wip**2 - p.c3 * W[2] ** 2
@@ -248,18 +249,30 @@ def test_circulation_closures_and_switches() -> None:
     assert off[P.LIFT_T] == 0.0 and off[P.LIFT_R] == 0.0
     nodrag = TorusParams(**base, drag=False).pack()
     assert nodrag[P.DRAG_AX] == nodrag[P.DRAG_IP] == nodrag[P.ROT_U] == nodrag[P.ROT_W] == 0.0
+    assert nodrag[P.STOKES_AX] == nodrag[P.STOKES_IP] == 0.0
+    # Slender-body Stokes drag: 8 pi^2 mu R / L along the axis, 6 pi^2 mu R / L in the plane.
+    assert ring[P.STOKES_AX] * p.m_f == pytest.approx(8 * math.pi**2 * p.mu * p.R / p.L, rel=1e-14)
+    assert ring[P.STOKES_IP] * p.m_f == pytest.approx(6 * math.pi**2 * p.mu * p.R / p.L, rel=1e-14)
     # Strip theory of the rocking damping: pi rho C d R^3 (fall speed) and 4/3 rho C d R^4.
     assert ring[P.ROT_U] == pytest.approx(math.pi * p.rho_f * 1.2 * p.d * p.R**3, rel=1e-15)
     assert ring[P.ROT_W] == pytest.approx(4.0 / 3.0 * p.rho_f * 1.2 * p.d * p.R**4, rel=1e-15)
 
 
-def test_broadside_terminal_speed_equals_the_paper_models() -> None:
-    """Falling broadside the incidence-dependent drag is the paper model's axial drag: the same
-    terminal speed (PHYSICS.md §2), and no lateral drift."""
+def test_broadside_terminal_speed() -> None:
+    """Falling broadside the incidence-dependent drag is the paper model's axial drag, plus the
+    Stokes drag: the terminal speed solves the quadratic, and is the paper model's within 0.5 %
+    (PHYSICS.md §2); no lateral drift."""
     y0 = make_state(position=(0.0, 0.0, 1e4))
     y, _, _ = simulate.integrate(KIRCHHOFF, y0, 20.0, 0.025 / 3)
-    assert -y[2] == pytest.approx(cf.flat_terminal_speed(KIRCHHOFF), rel=1e-6)
+    v = cf.kirchhoff_terminal_speed(KIRCHHOFF)
+    assert -y[2] == pytest.approx(v, rel=1e-6)
+    assert v == pytest.approx(cf.flat_terminal_speed(KIRCHHOFF), rel=5e-3)
+    assert v < cf.flat_terminal_speed(KIRCHHOFF)
     assert abs(y[10]) + abs(y[11]) == 0.0
+    # At a thousand times the viscosity the Stokes drag dominates and the speed is its own.
+    sticky = TorusParams(model="kirchhoff", nu=1e-3)
+    ys, _, _ = simulate.integrate(sticky, y0, 20.0, 0.025 / 3)
+    assert -ys[2] == pytest.approx(cf.kirchhoff_terminal_speed(sticky), rel=1e-6)
 
 
 def test_paper_packing_is_unchanged_and_kirchhoff_slots_zero() -> None:
