@@ -1,6 +1,8 @@
-"""The compiled physics kernel: right-hand side of (1), (2), (8), (9) and the kinematics, and a
-fixed-step RK4 integrator with substeps, quaternion renormalisation, step subdivision where the
-dynamics get fast, and landing located inside the substep.
+"""The compiled physics kernel: right-hand side of (1), (2), (8), (9) and the kinematics (the
+paper's model), and of Kirchhoff's equations with the torus's added mass (the Kirchhoff model,
+docs/physics.md §10, rows whose packed P.MODEL is 1), and a fixed-step RK4 integrator with substeps,
+quaternion renormalisation, step subdivision where the dynamics get fast, and landing located
+inside the substep.
 
 One implementation serves one state and a batch: :func:`advance` loops over the rows of an (N, 13)
 batch in one thread; :func:`advance_parallel` is the same loop under ``prange``; both call
@@ -332,8 +334,10 @@ def _rate_coefficients_k(p: ParamVec) -> tuple[float, float, float, float]:
     ij1 = p[_INV_J1]
     rw = 1.0 + abs(p[_DJ]) * ij1 + ratio + p[_LR] / mmin + 2.0 * p[_ROTW] * ij1 * d
     rd = (p[_C1] * ij1 + p[_C3] * p[_INV_J3] + (p[_SAX] + p[_SIP]) / mmin) * d
+    # Drag: its decay rates are 2 C V along the velocity and C V across it, C between DRAG_IP and
+    # DRAG_AX by the incidence; the lift from incidence adds at most LIFT_T V.
     ru = math.sqrt(abs(p[_MUNK]) * ij1 * (ratio + p[_LR] / mmin)) \
-        + (3.0 * (p[_DAX] + p[_DIP]) + 2.0 * p[_LT]) / mmin * d
+        + (2.0 * max(p[_DAX], p[_DIP]) + p[_LT]) / mmin * d
     return (rw, rd, ru + p[_ROTU] * ij1 * d, ru)
 
 
