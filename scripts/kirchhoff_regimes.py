@@ -1,7 +1,7 @@
 """Regime map of uncontrolled falls on the Kirchhoff model, over (I*, Ga), and pictures of its
 natural regimes (docs/physics.md §10.6).
 
-    python scripts/kirchhoff_regimes.py [--out docs/img] [--duration 150] [--quick]
+    python scripts/kirchhoff_regimes.py [--out docs/img] [--duration 150] [--quick] [--replot]
 
 Each cell is one fall from rest of a torus of d/D = 0.2 (D = 5 cm), released 17 deg off flat, far
 from the bottom: either with a slight rocking out of the plane of the tilt (0.02 rad/s, so that a
@@ -136,10 +136,14 @@ def draw_map(grids: dict[str, list[dict[str, Any]]], path: Path) -> None:
         ax.set_title(f"circulation = {closure}, {release} release")
         ax.grid(alpha=0.3, which="both")
     np.atleast_1d(axes)[0].set_ylabel("Re = mean fall speed x (D + d) / nu")
-    np.atleast_1d(axes)[-1].legend(loc="lower right", fontsize=8)
+    # One legend for the figure, naming every regime drawn in any panel.
+    drawn = {c["regime"] for cells in grids.values() for c in cells}
+    handles = [plt.Line2D([], [], ls="none", marker="s", ms=7, color=colour, label=name)
+               for name, colour in COLOURS.items() if name in drawn]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
     fig.suptitle(f"Uncontrolled falls on the Kirchhoff model, d/D = {EPS}: regime by the "
                  "kkgym.regimes classifier")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 
@@ -215,7 +219,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--duration", type=float, default=150.0, help="simulated fall, s")
     ap.add_argument("--transient", type=float, default=30.0, help="left out of the classification, s")
     ap.add_argument("--quick", action="store_true", help="a coarse grid (a smoke run)")
+    ap.add_argument("--replot", action="store_true",
+                    help="redraw the map from --out's kirchhoff_regimes.json, simulating nothing")
     args = ap.parse_args(argv)
+    if args.replot:
+        saved: dict[str, Any] = json.loads((args.out / "kirchhoff_regimes.json").read_text())
+        draw_map(saved["grids"], args.out / "kirchhoff_regime_map.png")
+        print(f"redrew {args.out / 'kirchhoff_regime_map.png'}")
+        return saved
     gammas, gas = (GAMMAS[::4], GAS[::3]) if args.quick else (GAMMAS, GAS)
     grids = {f"{c}/{r}": regime_grid(c, r, args.duration, args.transient, gammas, gas)
              for c, r in MAPS}
