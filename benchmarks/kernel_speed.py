@@ -6,7 +6,11 @@ Measures
   (ii)  one control step of a single state called from Python (``kernel.fast_advance()``'s
         dispatcher-free entry point, and ``advance``), substeps = 1, 4, 5, 8, 10 at h = 5 ms, in us;
   (iii) a baseline in the same process: a plain numpy RK4 over ``rhs_py`` (the same right-hand
-        side), per substep, and the kernel's speed-up over it.
+        side), per substep, and the kernel's speed-up over it;
+  (iv)  the Kirchhoff model (``TorusParams(model="kirchhoff")``, docs/physics.md §10) on the same
+        states: serial batch throughput at N = 1024 and one control step of 3 substeps, and its
+        cost ratio against the paper model measured alongside (each substep may take more RK4
+        steps: the model's own step subdivision is part of its cost).
 
 Every figure is the best and the median of 5 repetitions (each repetition times a block of calls
 with time.perf_counter after a warm-up). Targets: >= 5 M substeps/s per core on a batch;
@@ -64,8 +68,9 @@ def repeat(fn: Callable[[], None], reset: Callable[[], None] | None = None) -> l
     return out
 
 
-def batch_throughput(n: int, nsub: int, parallel: bool) -> dict[str, Any]:
-    params = TorusParams()
+def batch_throughput(n: int, nsub: int, parallel: bool,
+                     params: TorusParams | None = None) -> dict[str, Any]:
+    params = TorusParams() if params is None else params
     y = states(n)
     b = simulate.make_buffer(params, y)
     fresh = b.copy()
@@ -86,8 +91,9 @@ def batch_throughput(n: int, nsub: int, parallel: bool) -> dict[str, Any]:
             "M_substeps_per_s_per_core_median": med / cores / 1e6}
 
 
-def single_step(nsub: int, calls: int, fast: bool) -> dict[str, Any]:
-    params = TorusParams()
+def single_step(nsub: int, calls: int, fast: bool,
+                params: TorusParams | None = None) -> dict[str, Any]:
+    params = TorusParams() if params is None else params
     b = simulate.make_buffer(params, states(1))
     fresh = b.copy()
     adv = K.fast_advance() if fast else K.advance
@@ -151,6 +157,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for fast in (True, False):
             single.append(single_step(nsub, max(100, int(scale * 20000)), fast))
     base = numpy_rk4_baseline(max(100, int(scale * 5000)))
+    models = {"paper": TorusParams(), "kirchhoff": TorusParams(model="kirchhoff"),
+              "kirchhoff_disk": TorusParams(model="kirchhoff", circulation="disk")}
+    kirch: dict[str, Any] = {}
+    for name, mp in models.items():
+        kb = batch_throughput(1024, max(1, round(scale * 2e6 / 1024)), False, mp)
+        ks = single_step(3, max(100, int(scale * 20000)), True, mp)
+        kirch[name] = {"batch_M_substeps_per_s_median": kb["M_substeps_per_s_median"],
+                       "single_3_substeps_us_median": ks["us_per_step_median"]}
+    for name in ("kirchhoff", "kirchhoff_disk"):
+        kirch[name]["cost_ratio_batch"] = (kirch["paper"]["batch_M_substeps_per_s_median"]
+                                           / kirch[name]["batch_M_substeps_per_s_median"])
+        kirch[name]["cost_ratio_single"] = (kirch[name]["single_3_substeps_us_median"]
+                                            / kirch["paper"]["single_3_substeps_us_median"])
 
     serial_1024 = next(r for r in batch if r["n"] == 1024 and not r["parallel"])
     kernel_us_per_substep = 1.0 / serial_1024["M_substeps_per_s_median"]
@@ -162,7 +181,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     "cpu_count": os.cpu_count(), "numba_threads": numba.get_num_threads(),
                     "numba": numba.__version__, "numpy": np.__version__},
         "h": H, "repeats": REPEATS,
-        "batch": batch, "single": single, "numpy_rk4_baseline": base,
+        "batch": batch, "single": single, "numpy_rk4_baseline": base, "models": kirch,
         "speedup_vs_numpy": {
             "batch_serial_1024": base["us_per_substep_median"] / kernel_us_per_substep,
             "single_fast_advance_10_substeps": base["us_per_substep_median"]
@@ -202,6 +221,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           f"kernel speed-up: batch serial x{result['speedup_vs_numpy']['batch_serial_1024']:.0f}, "
           f"single (fast_advance, 10 substeps) "
           f"x{result['speedup_vs_numpy']['single_fast_advance_10_substeps']:.0f}")
+    print("\n(iv) models, median: serial batch N = 1024 (M substeps/s), one control step of 3 "
+          "substeps (fast_advance, us), cost against the paper model")
+    for name, r in kirch.items():
+        ratio = "" if name == "paper" else (f"   x{r['cost_ratio_batch']:.2f} batch, "
+                                            f"x{r['cost_ratio_single']:.2f} single")
+        print(f"{name:>15}: {r['batch_M_substeps_per_s_median']:7.2f} M/s "
+              f"{r['single_3_substeps_us_median']:7.3f} us{ratio}")
     t = result["targets"]
     print(f"\ntarget >= {TARGET_BATCH_PER_CORE / 1e6:g} M substeps/s per core on a batch: "
           f"{'MET' if t['batch_met'] else 'NOT MET'} (best median {best_batch_per_core:.2f})")
