@@ -14,16 +14,17 @@ Parameter vectors are :meth:`kkgym.physics.params.TorusParams.pack` rows, indice
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from kkgym._jit import jit, jit_inline, jit_parallel, jit_rows, njit
 from kkgym.physics.params import N_PAPER_PARAMS, N_PARAMS, P
-from kkgym.physics.state import N_STATE, S
+from kkgym.physics.state import N_STATE, S, axis_cosine, rotation
 
 Vec = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]
 ParamVec = tuple[float, ...]  # N_PARAMS floats, indices P
@@ -64,20 +65,12 @@ _MUNK, _DJ, _INV_J1, _INV_J3 = int(P.MUNK), int(P.DJ), int(P.INV_J1), int(P.INV_
 _LT, _LR, _ROTU, _ROTW = int(P.LIFT_T), int(P.LIFT_R), int(P.ROT_U), int(P.ROT_W)
 _SAX, _SIP = int(P.STOKES_AX), int(P.STOKES_IP)
 
-# No fastmath: plain IEEE arithmetic, so a state's numbers never depend on the batch around it (the
-# vectorised block path below computes bit for bit what the scalar path does). error_model="numpy":
-# a division by zero gives inf/NaN, which the finite checks catch, instead of a branch to raise
-# ZeroDivisionError in every division (that branch also stops LLVM from vectorising a loop).
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
-_jit_inline = nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
-_jit_parallel = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-# Without numba's reference counting (NRT): for functions that allocate no array. With it, every
-# array a function is passed, and every array argument of an inlined helper, costs an atomic
-# increment and decrement per call; per row of the batch step that was ~25 % of its time, and the
-# threads of the parallel step contend for the same counters. (``_nrt`` is numba's own flag, not in
-# its type stubs; a function compiled so that allocates fails to compile, so misuse cannot pass.)
-_NO_NRT: dict[str, Any] = {"_nrt": False}
-_jit_rows = nb.njit(cache=True, nogil=True, error_model="numpy", **_NO_NRT)
+# The decorators (and why: no fastmath, error_model="numpy", no NRT on the per-row code, the rule for
+# parallel callers) are kkgym._jit's, shared by every compiled module.
+_jit = jit
+_jit_inline = jit_inline
+_jit_parallel = jit_parallel
+_jit_rows = jit_rows
 
 # The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
 # compiler needs no aliasing analysis (array-based stages were 2x slower here).
@@ -140,15 +133,7 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool
     v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
 
     # Rotation matrix body -> world.
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(qw, qx, qy, qz)
 
     gamma = p[_GAMMA]
     g = p[_G]
@@ -200,15 +185,7 @@ def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bo
     J dOmega/dt = -Omega x (J Omega) - U x (M_a U) + T (the Munk moment in the second term)."""
     v1, v2, v3, w1, w2, w3, qw, qx, qy, qz = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
 
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(qw, qx, qy, qz)
 
     gamma = p[_GAMMA]
     g = p[_G]
@@ -295,10 +272,7 @@ def _rk4_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: floa
 
 @_jit_inline
 def _clearance(y: Vec, p: Params) -> float:
-    qx = y[7]
-    qy = y[8]
-    n2 = y[6] * y[6] + qx * qx + qy * qy + y[9] * y[9]
-    c = abs(1.0 - 2.0 * (qx * qx + qy * qy) / n2)
+    c = axis_cosine(y[6], y[7], y[8], y[9])
     s2 = 1.0 - c * c
     s = math.sqrt(s2) if s2 > 0.0 else 0.0
     return y[12] - p[_R] * s - p[_r]
@@ -381,12 +355,19 @@ def _finite(y: Vec) -> bool:
 # ----- the batch buffer ----------------------------------------------------------------------------
 # One float64 array (N, B_WIDTH) carries everything a step reads and writes, because each array
 # argument costs ~0.15 us to pass from Python and the single env's whole step budget is ~2 us.
-B_Y = 0  # state, 13 columns (kkgym.physics.state.S)
-B_T = N_STATE  # time since release, s
-B_U = B_T + 1  # body torque held over the step (control + disturbance), 3 columns, N m
-B_STATUS = B_U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
-B_P = B_STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
-B_WIDTH = B_P + N_PARAMS
+class B(enum.IntEnum):
+    """Columns of the batch buffer."""
+
+    Y = 0  # state, 13 columns (kkgym.physics.state.S)
+    T = N_STATE  # time since release, s
+    U = T + 1  # body torque held over the step (control + disturbance), 3 columns, N m
+    STATUS = U + 3  # FLYING / LANDED / NUMERICAL_ERROR, stored as a float
+    P = STATUS + 1  # packed parameters, N_PARAMS columns (kkgym.physics.params.P)
+
+
+B_WIDTH = B.P + N_PARAMS
+# The column names the physics package exports.
+B_Y, B_T, B_U, B_STATUS, B_P = B.Y, B.T, B.U, B.STATUS, B.P
 if N_PAPER_PARAMS != 17 or N_PARAMS != 32:  # load_params and load_params_all spell out each column
     raise ImportError(f"kernel.load_params is written for 17 (32) parameters, the layout has "
                       f"{N_PAPER_PARAMS} ({N_PARAMS})")
@@ -426,16 +407,14 @@ def row_clearance(b: NDArray[np.float64], i: int) -> float:
     return _clearance(_load_row(b, i), load_params(b, i))
 
 
-def _row_integrator(step: Callable[..., Vec], step_called: Callable[..., Vec],
-                    load: Callable[..., ParamVec],
+def _row_integrator(step: Callable[..., Vec], load: Callable[..., ParamVec],
                     rates: Callable[[ParamVec], tuple[float, float, float, float]]
                     ) -> Callable[[NDArray[np.float64], int, float, int, bool], None]:
-    """The body of :func:`advance_row` for one model: its RK4 step (inlined in the step loop, and
-    called, not inlined, where contact is located: the same arithmetic, done once an episode), its
-    parameter loader and its rate coefficients (compile-time constants of the closure). One body
-    serves both models, and each compiled function holds only its own model's arithmetic:
-    compiling both models' inlined right-hand sides into one function took five times as long, and
-    each inlined RK4 step costs ~5 s of compile time."""
+    """The body of :func:`advance_row` for one model: its RK4 step (a compiled function that is
+    called, not inlined: :func:`_rk4_call` or :func:`_rk4_k_call`), its parameter loader and its
+    rate coefficients (compile-time constants of the closure). One body serves both models, and
+    each compiled function holds only its own model's arithmetic: compiling both models' inlined
+    right-hand sides into one function took five times as long."""
 
     def advance_model_row(b: NDArray[np.float64], i: int, h: float, nsub: int,
                           land: bool) -> None:
@@ -492,7 +471,7 @@ def _row_integrator(step: Callable[..., Vec], step_called: Callable[..., Vec],
                                 mid = 0.5 * (lo + hi)
                                 if mid <= lo or mid >= hi:
                                     break
-                            g = _clearance(step_called(tw, w, p, u0, u1, u2, mid), p)
+                            g = _clearance(step(tw, w, p, u0, u1, u2, mid), p)
                             if g <= 0.0:
                                 hi = mid
                                 ghi = g
@@ -505,7 +484,7 @@ def _row_integrator(step: Callable[..., Vec], step_called: Callable[..., Vec],
                                 if side > 0:
                                     ghi *= 0.5
                                 side = 1
-                        w = step_called(tw, w, p, u0, u1, u2, hi)
+                        w = step(tw, w, p, u0, u1, u2, hi)
                         tw += hi
                         status = LANDED
                         break
@@ -533,10 +512,22 @@ def _row_integrator(step: Callable[..., Vec], step_called: Callable[..., Vec],
     return advance_model_row
 
 
-_rk4_called = _jit_rows(_rk4.py_func)
-_rk4_k_called = _jit_rows(_rk4_k.py_func)
-_advance_row_paper = _jit_rows(_row_integrator(_rk4, _rk4_called, load_params, _rate_coefficients))
-_advance_row_kirchhoff = _jit_rows(_row_integrator(_rk4_k, _rk4_k_called, load_params_all,
+@_jit_rows
+def _rk4_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
+    """:func:`_rk4` as a function call: the row integrator's three uses share one compiled copy
+    (inlined at each, the scalar path took twice as long to compile, ~16 s more of a first step's
+    CPU, and ran no faster; the block path keeps it inlined, where the lanes are vectorised)."""
+    return _rk4(t, y, p, u0, u1, u2, h)
+
+
+@_jit_rows
+def _rk4_k_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
+    """:func:`_rk4_k` as a function call, as :func:`_rk4_call` is of :func:`_rk4`."""
+    return _rk4_k(t, y, p, u0, u1, u2, h)
+
+
+_advance_row_paper = _jit_rows(_row_integrator(_rk4_call, load_params, _rate_coefficients))
+_advance_row_kirchhoff = _jit_rows(_row_integrator(_rk4_k_call, load_params_all,
                                                    _rate_coefficients_k))
 
 
@@ -775,17 +766,6 @@ def advance_rows(b: NDArray[np.float64], rows: NDArray[np.int64], h: float, nsub
         advance_chunk(b, rows, c, min(LANES, m - c), h, nsub, land, ws)
 
 
-@_jit_parallel
-def advance_rows_parallel(b: NDArray[np.float64], rows: NDArray[np.int64], h: float, nsub: int,
-                          land: bool) -> None:
-    """:func:`advance_rows` with the blocks shared among numba's threads: the same numbers."""
-    m = rows.shape[0]
-    nblk = (m + LANES - 1) // LANES
-    for c in nb.prange(nblk):
-        ws = np.empty(WORKSPACE)
-        advance_chunk(b, rows, c * LANES, min(LANES, m - c * LANES), h, nsub, land, ws)
-
-
 @_jit
 def advance(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     """Advance a batch buffer b (N, B_WIDTH) in place by nsub RK4 substeps of h seconds.
@@ -812,10 +792,17 @@ def advance_scalar(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> N
             advance_row(b, i, h, nsub, land)
 
 
-@_jit
+@_jit_parallel
 def advance_parallel(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
-    """:func:`advance` with the rows shared among threads: same per-row code, same numbers."""
-    advance_rows_parallel(b, flying_rows(b), h, nsub, land)
+    """:func:`advance` with the blocks of rows shared among threads: same per-row code, same
+    numbers. (The prange loop is here, not in a callee: a compiled caller of a parallel function
+    must be parallel itself, kkgym._jit rule 1.)"""
+    rows = flying_rows(b)
+    m = rows.shape[0]
+    nblk = (m + LANES - 1) // LANES
+    for c in nb.prange(nblk):
+        ws = np.empty(WORKSPACE)
+        advance_chunk(b, rows, c * LANES, min(LANES, m - c * LANES), h, nsub, land, ws)
 
 
 def new_buffer(n: int) -> NDArray[np.float64]:
@@ -828,12 +815,12 @@ def fast_advance() -> Callable[[NDArray[np.float64], float, int, bool], None]:
     0.5 us of a call's overhead), for calls on a single state. Arguments must be exactly
     (C-contiguous float64 2-D, float, int, bool)."""
     sig = (nb.float64[:, ::1], nb.float64, nb.int64, nb.boolean)
-    _advance_holding_gil.compile(sig)
+    _advance_holding_gil.compile(sig)  # type: ignore[attr-defined]
     return _advance_holding_gil.overloads[sig].entry_point  # type: ignore[attr-defined, no-any-return]
 
 
 # Compiled without nogil: for a call of a microsecond, releasing and retaking the GIL is ~0.1 us.
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _advance_holding_gil(b: NDArray[np.float64], h: float, nsub: int, land: bool) -> None:
     advance(b, h, nsub, land)
 
