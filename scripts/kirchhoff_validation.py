@@ -132,7 +132,8 @@ def landing(n: int) -> None:
 
 def coefficient_table() -> None:
     """The markdown table of docs/physics.md §10.2: the presets' Kirchhoff coefficients."""
-    names = ["default", "vetchanin_10cm", "vetchanin_12cm", "vetchanin_15cm"]
+    names = ["default", "vetchanin_10cm", "vetchanin_12cm", "vetchanin_15cm", "kirchhoff_spiral",
+             "kirchhoff_tumbling", "kirchhoff_chaotic"]
     ps = {n: preset(n).replace(model="kirchhoff") for n in names}
     rows: list[tuple[str, str, object]] = [
         ("eps = d/D", "-", lambda p: p.eps),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from kkgym.physics.params import PRESETS, TorusParams
+from kkgym.physics.params import PRESETS, Model, TorusParams
 
 #: (summary key, label, unit, note) in print order.
 DERIVED: list[tuple[str, str, str, str]] = [
@@ -80,7 +80,9 @@ def tables(presets: dict[str, TorusParams]) -> str:
 
 
 def main() -> None:
-    print(tables(PRESETS))
+    # The paper model's presets; the Kirchhoff model's are tabulated by
+    # scripts/kirchhoff_validation.py --table (docs/physics.md §10.2).
+    print(tables({n: p for n, p in PRESETS.items() if p.model is Model.PAPER}))
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from kkgym.envs.layout import N_OBS
 from kkgym.envs.noise import NOISE_CLIP
 from kkgym.envs.tasks import TaskSpec, as_task
-from kkgym.physics.params import TorusParams, preset
+from kkgym.physics.params import Model, TorusParams, preset
 
 Range = tuple[float, float]
 
@@ -240,13 +240,12 @@ class EnvConfig:
         the truncated noise on top.
         """
         t = self.max_episode_time + self.control_dt
-        w0 = self.omega0_bound
         v_max = 0.0
         w_max = 0.0
         for c in self.corner_params():
-            a, alpha, ratio = self._bound_terms(c)
-            v_max = max(v_max, V0_BOUND + a * t)
-            w_max = max(w_max, math.sqrt(ratio) * w0 + alpha * t)
+            vc, wc = self._speed_bounds(c, t)
+            v_max = max(v_max, vc)
+            w_max = max(w_max, wc)
         noise = NOISE_CLIP * self.obs_noise
         z_max = (self.release_height + v_max * t) / self.release_height
         hi = np.empty(N_OBS, dtype=np.float64)
@@ -266,9 +265,16 @@ class EnvConfig:
     def check_episode_params(self, params: TorusParams) -> None:
         """Raise ValueError if a torus given in ``reset(options=...)`` could leave the observation
         bounds (they were derived for the randomization box)."""
-        terms = self._bound_terms(params)
-        corners = [self._bound_terms(c) for c in self.corner_params()]
-        ok = all(terms[k] <= max(c[k] for c in corners) * (1 + 1e-12) for k in range(3))
+        terms: tuple[float, ...]
+        corners: list[tuple[float, ...]]
+        if params.model is Model.PAPER and self.nominal.model is Model.PAPER:
+            terms = self._bound_terms(params)
+            corners = [self._bound_terms(c) for c in self.corner_params()]
+        else:  # a Kirchhoff torus on either side: compare the bounds themselves
+            t = self.max_episode_time + self.control_dt
+            terms = self._speed_bounds(params, t)
+            corners = [self._speed_bounds(c, t) for c in self.corner_params()]
+        ok = all(terms[k] <= max(c[k] for c in corners) * (1 + 1e-12) for k in range(len(terms)))
         if not ok:
             raise ValueError(
                 "options['params'] must not reach beyond the observation bounds, which were derived "
@@ -277,6 +283,31 @@ class EnvConfig:
                 f"{params!r}; widen gamma_range / eps_range / D_range to allow it"
             )
 
+
+    def _speed_bounds(self, c: TorusParams, t: float) -> tuple[float, float]:
+        """(|U| bound m/s, |Omega| bound rad/s) over a time t of torus c, by its model's equations.
+
+        Paper model: |U| <= V0 + a t and |Omega| <= sqrt(I_max/I_min) |Omega_0| + alpha t
+        (:meth:`observation_bounds`). Kirchhoff model (docs/physics.md §10): its kinetic energy
+        E = (U.MU + Omega.J Omega)/2 gains power only from buoyancy and Bryan's force (at most
+        W |U|, W = (|gamma - 1| + |k_circ|) m_f g) and from the torque (at most |u| |Omega|): drag
+        and damping take energy, the circulation forces do none. With |U| <= sqrt(2E/M_min) and
+        |Omega| <= sqrt(2E/J_min), sqrt(E) grows at most at c = (W sqrt(2/M_min) + |u|
+        sqrt(2/J_min)) / 2; with ELAPSED memory the growing mass adds at most a factor
+        exp((M(t) - M(0)) / (2 M_min(0)))."""
+        if c.model is Model.PAPER:
+            a, alpha, ratio = self._bound_terms(c)
+            return V0_BOUND + a * t, math.sqrt(ratio) * self.omega0_bound + alpha * t
+        m1, m3 = c.kirchhoff_masses(0.0)
+        n1, n3 = c.kirchhoff_masses(t)
+        m_min, m_max = min(m1, m3), max(m1, m3)
+        j_min, j_max = min(c.J1, c.J3), max(c.J1, c.J3)
+        w_force = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.m_f * c.g
+        u_max = math.sqrt(3.0) * self.torque_bound_for(c) * (1.0 + NOISE_CLIP * self.disturbance)
+        s0 = math.sqrt(0.5 * m_max * V0_BOUND**2 + 0.5 * j_max * self.omega0_bound**2)
+        rate = 0.5 * (w_force * math.sqrt(2.0 / m_min) + u_max * math.sqrt(2.0 / j_min))
+        s = (s0 + rate * t) * math.exp((max(n1, n3) - m_max) / (2.0 * m_min))
+        return math.sqrt(2.0 / m_min) * s, math.sqrt(2.0 / j_min) * s
 
     def _bound_terms(self, c: TorusParams) -> tuple[float, float, float]:
         """What a torus contributes to the observation bounds: (largest acceleration m/s^2,

@@ -39,6 +39,14 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     robust-control problem rather than an open-loop one. Other tasks (``"zigzag"``, ``"helical"``,
     ``"chaotic"``) reward inducing a path regime instead.
 
+    With ``params=TorusParams(model="kirchhoff")`` (or a ``"kirchhoff*"`` preset) the torus follows
+    Kirchhoff's equations with its own anisotropic added mass instead (docs/physics.md §10): the
+    Munk moment turns it broadside, there is no Magnus-like force, and quasi-steady drag,
+    circulation and rocking damping make it fall steadily, spiral, zigzag, tumble or tumble
+    chaotically without control (the ``kirchhoff_spiral``, ``kirchhoff_tumbling`` and
+    ``kirchhoff_chaotic`` presets). The disturbance torque then stands for the unmodelled part of
+    the wake's torques: the fluctuations of vortex shedding about the quasi-steady forces.
+
     ## Action Space
 
     ``Box(-1, 1, (3,), float32)``: control torque about body axes 1, 2 (in the torus's plane) and 3
@@ -93,7 +101,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
 
     | argument          | type                  | default      | meaning                                    |
     |-------------------|-----------------------|--------------|--------------------------------------------|
-    | params            | TorusParams or str    | "default"    | the torus and fluid, or a preset name      |
+    | params            | TorusParams or str    | "default"    | the torus, fluid and model, or a preset name |
     | task              | str or Task           | "land_flat"  | "land_flat", "zigzag", "helical", "chaotic" |
     | control_dt        | float, s              | 0.025        | control step (render_fps = 1/control_dt)   |
     | substeps          | int                   | 3            | RK4 substeps per control step (h = 8.3 ms) |

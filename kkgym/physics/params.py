@@ -594,13 +594,25 @@ class TorusParams:
 
 #: Named presets. "default" is PHYSICS.md §5's torus; the "vetchanin_*" ones (named by outer
 #: diameter D + d) are the solid
-#: polyurethane tori of Vetchanin & Gladkov (2018): rho_b = 1100 kg/m^3 in water, d = 3 cm.
+#: polyurethane tori of Vetchanin & Gladkov (2018): rho_b = 1100 kg/m^3 in water, d = 3 cm; the
+#: "kirchhoff*" ones are on the Kirchhoff model.
 PRESETS: dict[str, TorusParams] = {
     "default": TorusParams(),
     "vetchanin_10cm": TorusParams(D=0.07, d=0.03, gamma=1.1),
     "vetchanin_12cm": TorusParams(D=0.09, d=0.03, gamma=1.1),
     "vetchanin_15cm": TorusParams(D=0.12, d=0.03, gamma=1.1),
     "paper": TorusParams(drag=False, inertia=InertiaModel.PAPER),
+    # The Kirchhoff model (docs/physics.md §10): the default torus, which falls steadily broadside;
+    # and three of the regime map's cells (§10.6) under the DISK closure, D = 5 cm, d = 1 cm, at
+    # Ga = 1e5 (nu from Ga = sqrt(g D^3 (gamma - 1)) / nu), whose uncontrolled falls spiral
+    # (a zigzag from a release in a plane of symmetry), tumble, and tumble chaotically.
+    "kirchhoff": TorusParams(model=Model.KIRCHHOFF),
+    "kirchhoff_spiral": TorusParams(gamma=4.0, nu=math.sqrt(9.81 * 0.05**3 * 3.0) / 1e5,
+                                    model=Model.KIRCHHOFF, circulation=CirculationModel.DISK),
+    "kirchhoff_tumbling": TorusParams(gamma=7.0, nu=math.sqrt(9.81 * 0.05**3 * 6.0) / 1e5,
+                                      model=Model.KIRCHHOFF, circulation=CirculationModel.DISK),
+    "kirchhoff_chaotic": TorusParams(gamma=13.0, nu=math.sqrt(9.81 * 0.05**3 * 12.0) / 1e5,
+                                     model=Model.KIRCHHOFF, circulation=CirculationModel.DISK),
 }
 
 

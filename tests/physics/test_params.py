@@ -167,6 +167,14 @@ def test_preset_lookup() -> None:
         p = PRESETS[name]
         assert p.d == 0.03 and p.gamma == 1.1
         assert p.D + p.d == pytest.approx(int(name.split("_")[1][:-2]) / 100)
+    # The Kirchhoff presets: the default torus, and the regime map's cells at Ga = 1e5 (DISK).
+    assert preset("kirchhoff") == TorusParams(model="kirchhoff")
+    for name, gamma in (("kirchhoff_spiral", 4.0), ("kirchhoff_tumbling", 7.0),
+                        ("kirchhoff_chaotic", 13.0)):
+        p = PRESETS[name]
+        assert p.model.value == "kirchhoff" and p.circulation.value == "disk"
+        assert (p.gamma, p.D, p.d) == (gamma, 0.05, 0.01)
+        assert p.Ga == pytest.approx(1e5, rel=1e-12)
 
 
 # ----- derived values (PHYSICS.md §5) -----------------------------------------------------------
