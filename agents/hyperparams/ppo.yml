@@ -41,7 +41,7 @@ FallingTorusZigzag-v0:
   <<: *regime
   n_timesteps: !!float 4e6
 
-# Chaotic: from scratch, on the spectral dense term (kkgym/envs/rewards.py) and a regime bonus of
+# Chaotic: from scratch, on the spectral dense term (kkgym/envs/tasks/chaotic.py) and a regime bonus of
 # 50, and the published policy is the run's best periodic evaluation (train.py keeps it as
 # best_model.zip, by the classifier's success rate; agents.publish --best), not its last model:
 # PPO finds deterministic chaotic policies on the way and loses them again (after 0.05-0.9M

@@ -2,8 +2,12 @@
 
 ``python tests/envs/seeded_figures.py [--root CHECKOUT] [--out FILE]`` runs the cases below on the
 kkgym of CHECKOUT (default: this one) and writes ``tests/envs/data/seeded_figures.json``;
-``tests/envs/test_seeded_figures.py`` runs them again and compares. The file was recorded from the
-code before the envs redesign (issue 13), so the comparison says the redesign changed no number.
+``tests/envs/test_seeded_figures.py`` runs them again and compares; ``--cases NAME ...`` re-records
+only those cases in the file. The file was recorded from the code before the envs redesign (issue
+13), so the comparison says the redesign changed no number; the regime-task cases whose verdicts
+the sustained classification (issue 14) changed were re-recorded after it with ``--cases`` (their
+``regime``, ``reward_regime``, ``success`` and the rewards of those episodes' last steps differ,
+nothing else: run with the classifier before issue 14 they give the recorded numbers).
 
 Every case steps an env with seeded actions through several episodes (autoresets included) with
 domain randomization, observation noise and the disturbance on (or, for the compiled-draw path of
@@ -200,12 +204,22 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--root", type=Path, default=HERE.parents[1], help="checkout whose kkgym runs")
     ap.add_argument("--out", type=Path, default=DATA)
+    ap.add_argument("--cases", nargs="+", metavar="NAME",
+                    help="re-record only these cases, keeping the file's other entries as they are "
+                         "(for a deliberate change of behaviour confined to some cases)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(args.root))
     import kkgym
 
     print(f"kkgym from {Path(kkgym.__file__).parent}", file=sys.stderr)
-    res = record()
+    if args.cases:
+        unknown = sorted(set(args.cases) - set(cases()))
+        if unknown:
+            ap.error(f"--cases: no case(s) {unknown}; the cases: {sorted(cases())}")
+        res = json.loads(args.out.read_text())
+        res.update(record(args.cases))
+    else:
+        res = record()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
     print(f"{len(res)} cases -> {args.out}", file=sys.stderr)

@@ -3,9 +3,11 @@
 Each rewards inducing a path regime: a mild ``tilt`` penalty beyond 45 degrees (so that the agent does
 not simply tumble), ``effort`` = -w |a|^2 dt, a dense ``task`` term of its own on the world
 horizontal velocity v_h (scaled by V_SCALE, capped at 1), and at the end of the episode ``regime``:
-+w when the classifier's verdict on the path after the 5 s release transient (``info["regime"]``,
-kkgym.envs.regime_info) is the task's regime. That verdict is the objective, and the success; the
-dense terms only point toward it.
++w when the classifier's sustained verdict on the path after the 5 s release transient
+(``info["regime"]``, kkgym.envs.regime_info.classify_path: the regime that holds in each third of
+the rest, kkgym.regimes.classify_sustained, so a transient, a decaying or a changing motion does
+not earn it) is the task's regime. That verdict is the objective, and the success; the dense terms
+only point toward it.
 
 Registration: released from 10 m and run 60 s, so a path shows many oscillations (a fall of the
 default torus settles near 0.16 m/s; 60 s is about 10 m), with a 20 Hz control step (the regimes'
@@ -49,8 +51,8 @@ def terms(task_doc: str, regime_bonus: float = 10.0) -> tuple[Term, ...]:
         Term("tilt", 1.0, "-w max(0, tilt - 45 deg) dt"),
         Term("effort", 0.05, "-w |a|^2 dt"),
         Term("task", 1.0, task_doc),
-        Term("regime", regime_bonus, "at the end: +w when the path is classified as the task's "
-                                     "regime", at_end=True),
+        Term("regime", regime_bonus, "at the end: +w when the path's sustained verdict is "
+                                     "the task's regime", at_end=True),
     )
 
 
@@ -88,11 +90,11 @@ def fluctuation(i: int, vx: float, vy: float, dt: float, work: Any,
 
 
 def success_of(regime: str) -> Callable[[EpisodeEnd], Any]:
-    """The success rule of a regime task: the classifier named ``regime``."""
+    """The success rule of a regime task: the sustained verdict is ``regime``."""
     def success(end: EpisodeEnd) -> Any:
         return end.regime == regime
 
-    success.__doc__ = f"The path was classified {regime!r}."
+    success.__doc__ = f"The path's sustained verdict is {regime!r}."
     return success
 
 
