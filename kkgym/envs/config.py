@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from kkgym.envs.layout import N_OBS
 from kkgym.envs.noise import NOISE_CLIP
 from kkgym.envs.tasks import TaskSpec, as_task
-from kkgym.physics.params import TorusParams, preset
+from kkgym.physics.params import Model, TorusParams, preset
 
 Range = tuple[float, float]
 
@@ -283,7 +283,18 @@ class EnvConfig:
         corners: each is monotone in Gamma, eps and D separately (u / c1 in eps because Table 1's
         g_xy falls more slowly than eps^2 grows: d ln g_xy / d ln(D/d) > -2 over the table, tested),
         so the corners hold its extremes. A margin of 1 % covers the integrator's error.
+
+        A Kirchhoff-model torus (``TorusParams(model="kirchhoff")``) has no such rate bounds (the
+        Munk moment and the circulation couple translation and rotation): its bounds are
+        :meth:`_kirchhoff_bounds`' energy bound, the same for both rates, and a box of such tori
+        takes the largest over its corners.
         """
+        if params is not None and params.model is not Model.PAPER:
+            v_k, w_k = self._kirchhoff_bounds(params, t)
+            return v_k, w_k, w_k
+        if params is None and any(c.model is not Model.PAPER for c in self.corner_params()):
+            each = [self.reachable(t, c) for c in self.corner_params()]
+            return (max(e[0] for e in each), max(e[1] for e in each), max(e[2] for e in each))
         a, v_stat2, w12_lin, w12_stat, w3_lin, w3_stat = (
             self._terms(params) if params is not None else self._box_terms())
         v0, w0 = V0_BOUND, self.omega0_bound
@@ -301,7 +312,12 @@ class EnvConfig:
     def check_episode_params(self, params: TorusParams) -> None:
         """Raise ValueError if a torus given in ``reset(options=...)`` could leave the observation
         bounds (they were derived for the randomization box)."""
-        mine, box = self._terms(params), self._box_terms()
+        if params.model is Model.PAPER and self.nominal.model is Model.PAPER:
+            mine: tuple[float, ...] = self._terms(params)
+            box: tuple[float, ...] = self._box_terms()
+        else:  # a Kirchhoff torus on either side: compare the bounds themselves
+            t = self.max_episode_time + self.control_dt
+            mine, box = self.reachable(t, params), self.reachable(t)
         if not all(m <= b * (1 + 1e-12) for m, b in zip(mine, box, strict=True)):
             raise ValueError(
                 "options['params'] must not reach beyond the observation bounds, which were derived "
@@ -329,6 +345,26 @@ class EnvConfig:
         """:meth:`_terms` at their largest over the randomization box's corners."""
         corners = [self._terms(c) for c in self.corner_params()]
         return tuple(max(c[j] for c in corners) for j in range(len(corners[0])))
+
+    def _kirchhoff_bounds(self, c: TorusParams, t: float) -> tuple[float, float]:
+        """(|U| bound m/s, |Omega| bound rad/s) over a time t of a Kirchhoff-model torus c
+        (:meth:`reachable`'s bounds are the paper model's). By docs/physics.md §10: its kinetic energy
+        E = (U.MU + Omega.J Omega)/2 gains power only from buoyancy and Bryan's force (at most
+        W |U|, W = (|gamma - 1| + |k_circ|) m_f g) and from the torque (at most |u| |Omega|): drag
+        and damping take energy, the circulation forces do none. With |U| <= sqrt(2E/M_min) and
+        |Omega| <= sqrt(2E/J_min), sqrt(E) grows at most at c = (W sqrt(2/M_min) + |u|
+        sqrt(2/J_min)) / 2; with ELAPSED memory the growing mass adds at most a factor
+        exp((M(t) - M(0)) / (2 M_min(0)))."""
+        m1, m3 = c.kirchhoff_masses(0.0)
+        n1, n3 = c.kirchhoff_masses(t)
+        m_min, m_max = min(m1, m3), max(m1, m3)
+        j_min, j_max = min(c.J1, c.J3), max(c.J1, c.J3)
+        w_force = (abs(c.gamma - 1.0) + abs(c.k_circ)) * c.m_f * c.g
+        u_max = math.sqrt(3.0) * self.torque_bound_for(c) * (1.0 + NOISE_CLIP * self.disturbance)
+        s0 = math.sqrt(0.5 * m_max * V0_BOUND**2 + 0.5 * j_max * self.omega0_bound**2)
+        rate = 0.5 * (w_force * math.sqrt(2.0 / m_min) + u_max * math.sqrt(2.0 / j_min))
+        s = (s0 + rate * t) * math.exp((max(n1, n3) - m_max) / (2.0 * m_min))
+        return math.sqrt(2.0 / m_min) * s, math.sqrt(2.0 / j_min) * s
 
 
 #: Relative margin on the stationary bounds of EnvConfig.reachable, for the integrator's error.
