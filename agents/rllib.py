@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents import common
+from kkgym.agents import common
 
 HYPERPARAMS_FILE = common.HYPERPARAMS_DIR / "rllib_ppo.yml"
 #: Sections of an entry of the hyperparameter file, each given to the PPOConfig method of its name
@@ -193,7 +193,7 @@ def build_config(env_id: str, hp: RLlibHyperparams, *, num_env_runners: int | No
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-    from agents.evaluate import target_regime
+    from kkgym.agents.evaluate import target_regime
 
     common.check_env_id(env_id)
     register_rllib_envs()
@@ -496,7 +496,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
 
 def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
            total: int) -> RLlibRunResult:
-    from agents.evaluate import (
+    from kkgym.agents.evaluate import (
         TASK_HEURISTICS,
         evaluate_controllers,
         make_controller,

@@ -57,8 +57,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents import common
 from agents.cluster import REPO_ROOT, ray_session
+from kkgym.agents import common
 
 #: Distributions of a search space entry: name -> number of arguments (None: a list of values).
 DISTRIBUTIONS: dict[str, int | None] = {

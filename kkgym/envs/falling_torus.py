@@ -12,7 +12,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from kkgym.envs import row as R
-from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, Range
+from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Range
 from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
 from kkgym.envs.layout import N_FLAGS, N_OBS, STEP_INFO_KEYS, Cfg, Diag, Flag, Info
 from kkgym.envs.records import Outcome
@@ -58,7 +58,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
 
     ## Observation Space
 
-    ``Box(-high, high, (13,), float32)``, each entry a physical quantity over a fixed scale:
+    ``Box(low, high, (13,), float32)``, each entry a physical quantity over a fixed scale:
 
     | index | observation                                        | unit  | scale          |
     |-------|----------------------------------------------------|-------|----------------|
@@ -69,8 +69,11 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
     | 12    | height of the centre above the bottom              | m     | release_height |
 
     Rows 6-11 determine the orientation continuously (no quaternion sign flips); cos(tilt) = |obs[8]|.
-    ``high`` is derived from the configuration (``EnvConfig.observation_bounds``): worst-case growth
-    of the speed and angular velocity over ``max_episode_time``, so no reachable state leaves it.
+    ``high`` is derived from the configuration (``EnvConfig.observation_bounds``, ``reachable``):
+    the speed and the angular velocities grow at most linearly over ``max_episode_time`` and never
+    beyond where drag or viscous damping balances the largest force or torque (the default torus:
+    0.35 m/s, 20 rad/s in-plane), so no reachable state leaves it. ``low`` is ``-high`` but for
+    the height, whose bound is 0.
     Optional Gaussian observation noise (``obs_noise``, in scaled units) is truncated at 4 sigma.
 
     ## Rewards
@@ -176,7 +179,8 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.control_dt}
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         high = self.config.observation_bounds()
-        self.observation_space = spaces.Box(-high, high, (N_OBS,), dtype=np.float32)
+        self.observation_space = spaces.Box(self.config.observation_low(), high, (N_OBS,),
+                                            dtype=np.float32)
         self._engine = Engine(self.config, 1)
         self._task = self.config.spec
         # The step's outcome, written by the compiled step: the reward, the flags and the info block
@@ -308,21 +312,21 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         e = self._engine
         p = self.torus
         t = e.buf[0, K.B_T].item()
-        a, alpha, ratio = self.config._bound_terms(p)
-        v_max = V0_BOUND + a * t
+        # The envelope the observation bounds are built from (EnvConfig.reachable): a state
+        # within it at time t stays within the bounds for the rest of the episode.
+        v_max, w12_max, w3_max = self.config.reachable(t, p)
         speed = float(np.linalg.norm(y[0:3]))
         if speed > v_max * (1.0 + 1e-9):
             raise ValueError(f"state: |U| = {speed!r} m/s exceeds the observation bound "
                              f"{v_max!r} m/s at t = {t!r} s; valid range [0, {v_max!r}]")
-        # The bound on |Omega| follows from the rotational energy (EnvConfig.observation_bounds):
-        # a state within it stays within it for the rest of the episode.
-        i_min = min(p.I1, p.I3)
-        w_energy = math.sqrt((p.I1 * (y[3] ** 2 + y[4] ** 2) + p.I3 * y[5] ** 2) / i_min)
-        w_max = math.sqrt(ratio) * self.config.omega0_bound + alpha * t
-        if w_energy > w_max * (1.0 + 1e-9):
-            raise ValueError(f"state: the rotational energy gives sqrt(2 E / I_min) = {w_energy!r} "
-                             f"rad/s, beyond the observation bound {w_max!r} rad/s at t = {t!r} s")
-        z_max = self.config.release_height + V0_BOUND * t + 0.5 * a * t * t
+        w12 = math.hypot(float(y[3]), float(y[4]))
+        if w12 > w12_max * (1.0 + 1e-9):
+            raise ValueError(f"state: |(Omega1, Omega2)| = {w12!r} rad/s exceeds the observation "
+                             f"bound {w12_max!r} rad/s at t = {t!r} s; valid range [0, {w12_max!r}]")
+        if abs(float(y[5])) > w3_max * (1.0 + 1e-9):
+            raise ValueError(f"state: |Omega3| = {abs(float(y[5]))!r} rad/s exceeds the observation "
+                             f"bound {w3_max!r} rad/s at t = {t!r} s; valid range [0, {w3_max!r}]")
+        z_max = self.config.release_height + v_max * t
         if y[12] > z_max * (1.0 + 1e-9):
             raise ValueError(f"state: height {y[12]!r} m exceeds the observation bound {z_max!r} m "
                              f"at t = {t!r} s")

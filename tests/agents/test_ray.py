@@ -254,7 +254,7 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
                                                              local_ray: None) -> None:
     import yaml
 
-    from agents.evaluate import evaluate_controllers
+    from kkgym.agents.evaluate import evaluate_controllers
 
     hp = tmp_path / "rllib.yml"
     hp.write_text(yaml.safe_dump({ENV: {

@@ -78,7 +78,8 @@ def test_vector_rows_equal_single_envs_on_the_kirchhoff_model(params: str) -> No
 
 def test_observations_stay_inside_the_kirchhoff_bounds_while_tumbling() -> None:
     # The tumbling preset at full torque and disturbance: the energy bound of
-    # EnvConfig._speed_bounds must hold (the paper model's bound does not apply to this model).
+    # EnvConfig._kirchhoff_bounds (through reachable) must hold (the paper model's bound does not
+    # apply to this model).
     env = gym.make("FallingTorus-v0", params="kirchhoff_tumbling", release_height=3.0,
                    torque_fraction=0.05)
     obs, _ = env.reset(seed=7)

@@ -34,15 +34,15 @@ from typing import Any
 
 import numpy as np
 
-from agents import heuristics as H
-from agents.common import (
+from kkgym.agents import heuristics as H
+from kkgym.agents.common import (
     PRETRAINED_DIR,
     Algo,
     SB3Controller,
     check_env_id,
     env_construction,
     make_gym_vector_env,
-    read_json,
+    parse_algo,
 )
 from kkgym.envs.tasks import Task
 from kkgym.regimes import LyapunovResult, lyapunov_exponents, median_interval
@@ -314,7 +314,8 @@ def summarize(name: str, task: str, episodes: Sequence[Episode], seed: int) -> S
     rets = _stats([e.episode_return for e in episodes])
     counts = Counter(e.regime for e in episodes if e.regime)
     measured = [e for e in episodes if e.lyapunov is not None and math.isfinite(e.lyapunov)]
-    lam_med, lam_lo, lam_hi = median_interval([e.lyapunov for e in measured])
+    lam_med, lam_lo, lam_hi = median_interval([float(e.lyapunov) for e in measured
+                                               if e.lyapunov is not None])
     m = len(measured)
     lyap: dict[str, Any] = {
         "lyapunov_episodes": m, "lyapunov_median": lam_med, "lyapunov_ci95": (lam_lo, lam_hi),
@@ -594,11 +595,10 @@ def evaluate_controllers(
 
 # ----- pretrained policies and the README table ---------------------------------------------------
 def load_manifest(path: str | Path | None = None) -> dict[str, Any]:
-    p = Path(path) if path is not None else PRETRAINED_DIR / "manifest.json"
-    m = read_json(p, "pretrained manifest")
-    if not isinstance(m, dict) or "policies" not in m:
-        raise ValueError(f"pretrained manifest {p} has no 'policies' list")
-    return m
+    """The pretrained manifest (:func:`kkgym.pretrained.manifest`), by default the shipped one."""
+    import kkgym.pretrained
+
+    return kkgym.pretrained.manifest(Path(path) if path is not None else PRETRAINED_DIR / "manifest.json")
 
 
 def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Path:
@@ -606,12 +606,11 @@ def pretrained_path(entry: Mapping[str, Any], root: Path = PRETRAINED_DIR) -> Pa
 
 
 def load_pretrained(env_id: str = "FallingTorus-v0", algo: Algo | str = Algo.PPO) -> SB3Controller:
-    """The pretrained policy for ``env_id`` and ``algo`` from ``agents/pretrained``."""
-    a = Algo(algo)
-    for entry in load_manifest()["policies"]:
-        if entry["env_id"] == env_id and entry["algo"] == a.value:
-            return SB3Controller.load(a, pretrained_path(entry))
-    raise ValueError(f"no pretrained {a.value} policy for {env_id!r} in {PRETRAINED_DIR}")
+    """The pretrained policy for ``env_id`` and ``algo`` shipped in ``kkgym/pretrained``
+    (:func:`kkgym.pretrained.load`)."""
+    import kkgym.pretrained
+
+    return kkgym.pretrained.load(env_id, parse_algo(algo).value)
 
 
 def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
