@@ -277,10 +277,12 @@ class _LockedIndex(caching.IndexDataCacheFile):
 
 
 _WARNED: set[str] = set()
-#: Printed once per process, at the first compile: a first step that compiles for a minute or two
-#: must not look hung. The time is that of benchmarks/first_step.py on 2 cores.
+#: Printed once per process, at the first compile: a first step that compiles for half a minute or
+#: more must not look hung. The times are benchmarks/cold_start.py's on 2 quiet cores (25.5 s for
+#: make + reset + step of one env, 53 s for a vector env of 1024, measured 2026-12-16).
 COMPILE_MESSAGE = ("kkgym: compiling its numba code for this machine, once per version of its "
-                   "source (up to 1-2 min on 2 cores; later runs load it in seconds) into {folder} "
+                   "source (about 30 s for one env, 1 min for 1024, on 2 cores; later runs load "
+                   "it in seconds) into {folder} "
                    "(`kkgym cache` shows it, `kkgym cache --clear` clears it)")
 _ANNOUNCED = False
 
