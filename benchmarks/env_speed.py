@@ -279,15 +279,21 @@ def plot(res: dict[str, Any], path: Path) -> None:
     fig.savefig(path, dpi=100)
 
 
-def write_readme(readme: Path, text: str) -> None:
-    start, end = "<!-- bench-table:start -->", "<!-- bench-table:end -->"
-    src = readme.read_text()
+def write_between_markers(doc: Path, marker: str, text: str) -> None:
+    """Replace what stands between ``<!-- {marker}:start -->`` and ``<!-- {marker}:end -->`` in
+    ``doc`` by ``text`` (a note, and nothing written, where the markers are missing)."""
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
+    src = doc.read_text()
     if start not in src or end not in src:
-        print(f"{readme} has no {start} ... {end} markers; table not written")
+        print(f"{doc} has no {start} ... {end} markers; table not written")
         return
     head, rest = src.split(start, 1)
     _, tail = rest.split(end, 1)
-    readme.write_text(f"{head}{start}\n{text}\n{end}{tail}")
+    doc.write_text(f"{head}{start}\n{text}\n{end}{tail}")
+
+
+def write_readme(readme: Path, text: str) -> None:
+    write_between_markers(readme, "bench-table", text)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

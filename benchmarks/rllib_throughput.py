@@ -140,14 +140,9 @@ def table(res: dict[str, Any]) -> str:
 
 
 def write_doc(doc: Path, text: str) -> None:
-    start, end = "<!-- rllib-bench:start -->", "<!-- rllib-bench:end -->"
-    src = doc.read_text()
-    if start not in src or end not in src:
-        print(f"{doc} has no {start} ... {end} markers; table not written")
-        return
-    head, rest = src.split(start, 1)
-    _, tail = rest.split(end, 1)
-    doc.write_text(f"{head}{start}\n{text}\n{end}{tail}")
+    from env_speed import write_between_markers
+
+    write_between_markers(doc, "rllib-bench", text)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
