@@ -153,15 +153,8 @@ class RLlibHyperparams:
 
 def load_rllib_hyperparams(path: str | Path, env_id: str) -> RLlibHyperparams:
     """The entry for ``env_id``; ValueError naming the file and key on anything unexpected."""
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as err:
-        raise ValueError(f"cannot read RLlib hyperparameter file {p}: {err}") from None
-    except yaml.YAMLError as err:
-        raise ValueError(f"RLlib hyperparameter file {p} is not valid YAML: {err}") from None
+    data = common.read_yaml(p, "RLlib hyperparameter file")
     if not isinstance(data, dict) or env_id not in data:
         keys = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"RLlib hyperparameter file {p} has no entry for {env_id!r} "

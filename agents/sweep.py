@@ -112,15 +112,8 @@ def _err(source: str, key: str, value: Any, valid: str) -> ValueError:
 
 def load_sweep(path: str | Path, overrides: Mapping[str, Any] | None = None) -> SweepSpec:
     """Read and check a sweep file; ``overrides`` (the command line's) replace its keys."""
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as err:
-        raise ValueError(f"cannot read sweep file {p}: {err}") from None
-    except yaml.YAMLError as err:
-        raise ValueError(f"sweep file {p} is not valid YAML: {err}") from None
+    data = common.read_yaml(p, "sweep file")
     if not isinstance(data, dict):
         raise ValueError(f"sweep file {p} must be a mapping of keys, got {type(data).__name__}")
     data = {**data, **{k: v for k, v in (overrides or {}).items() if v is not None}}

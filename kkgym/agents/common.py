@@ -259,17 +259,23 @@ def make_action_noise(spec: tuple[str, float], n_actions: int = 3) -> Any:
     raise ValueError(f"noise_type must be 'normal' or 'ornstein-uhlenbeck', got {kind!r}")
 
 
-def load_hyperparams(path: str | Path, env_id: str, algo: Algo) -> Hyperparams:
-    """The entry for ``env_id`` in a zoo-format YAML file."""
+def read_yaml(p: Path, what: str) -> Any:
+    """The contents of the YAML file ``p``; ValueError naming it (as ``what``, e.g. "sweep file")
+    when it cannot be read or is not valid YAML."""
     import yaml
 
-    p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        return yaml.safe_load(p.read_text())
     except OSError as err:
-        raise ValueError(f"cannot read hyperparameter file {p}: {err}") from None
+        raise ValueError(f"cannot read {what} {p}: {err}") from None
     except yaml.YAMLError as err:
-        raise ValueError(f"hyperparameter file {p} is not valid YAML: {err}") from None
+        raise ValueError(f"{what} {p} is not valid YAML: {err}") from None
+
+
+def load_hyperparams(path: str | Path, env_id: str, algo: Algo) -> Hyperparams:
+    """The entry for ``env_id`` in a zoo-format YAML file."""
+    p = Path(path)
+    data = read_yaml(p, "hyperparameter file")
     if not isinstance(data, dict) or env_id not in data:
         keys = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"hyperparameter file {p} has no entry for {env_id!r} (entries: {keys})")
