@@ -22,7 +22,7 @@ from kkgym._jit import jit_parallel, jit_rows
 from kkgym.envs.draws import next_double
 from kkgym.envs.layout import N_DRAWS, Flag
 from kkgym.envs.records import Batch, Outcome, Starts
-from kkgym.envs.row import advance_listed, outcome, start_row, step_rows
+from kkgym.envs.row import outcome, start_row, step_rows
 from kkgym.physics import kernel as K
 from kkgym.physics.kernel import B
 
@@ -44,12 +44,15 @@ _EXPONENT32 = np.uint32(0x7F800000)
 
 
 @jit_rows
-def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32]) -> bool:
+def step_scalar(task: Any, it: Any, s: Batch, st: Starts, out: Outcome,
+                actions: NDArray[np.float32]) -> bool:
     """One control step of every FLYING row on the kernel's scalar path (kkgym.envs.row.step_rows),
     in one thread; every other row's step count and outcome too.
 
     Args:
         task: the task.
+        it: the integrator of the rows' tori, its scalar path (kkgym.envs.integrators.Integrator:
+            one specialization per kind, holding only that kind's physics).
         s: the batch.
         st: its starts (``st.rows`` is used as scratch).
         out: the outcome, every row's.
@@ -66,7 +69,7 @@ def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[
         rows[m] = i
         m += b[i, B.STATUS] == K.FLYING
     if m > 0:
-        step_rows(task, rows, 0, m, s, actions, advance_listed, s.ws[0], out)
+        step_rows(task, rows, 0, m, s, actions, it, s.ws[0], out)
     j = 0
     for i in range(b.shape[0]):
         if j < m and rows[j] == i:
@@ -78,11 +81,11 @@ def step_scalar(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[
 
 
 @jit_rows
-def _step_block(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
+def _step_block(task: Any, it: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
                 actions: NDArray[np.float32], ws: NDArray[np.float64], out: Outcome) -> None:
     """:func:`kkgym.envs.row.step_rows` of one kernel block of rows, on the block path (the
     arguments are step_rows')."""
-    step_rows(task, rows, start, cnt, s, actions, K.advance_chunk, ws, out)
+    step_rows(task, rows, start, cnt, s, actions, it, ws, out)
 
 
 @jit_rows
@@ -105,13 +108,15 @@ def start_rows(task: Any, s: Batch, st: Starts, m: int) -> int:
 
 
 @jit_parallel
-def vector_step(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[np.float32], m: int,
-                draw: bool, par: bool) -> int:
+def vector_step(task: Any, it: Any, s: Batch, st: Starts, out: Outcome,
+                actions: NDArray[np.float32], m: int, draw: bool, par: bool) -> int:
     """The vector env's whole step in one call (from Python each call and each argument costs;
     a 1024-env step has ~400 us in all).
 
     Args:
         task: the task.
+        it: the integrator of the rows' tori, its vector path (kkgym.envs.integrators.Integrator:
+            the block path where the kind has one).
         s: the batch.
         st: its starts. The rows st.rows[:m] (NEXT_STEP's autoreset) are held out of the step and
             started from their draws st.draws[:m] ...
@@ -143,12 +148,12 @@ def vector_step(task: Any, s: Batch, st: Starts, out: Outcome, actions: NDArray[
     nblk = (nf + K.LANES - 1) // K.LANES
     if par:
         for c in nb.prange(nblk):
-            _step_block(task, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s, actions, s.ws[c],
-                        out)
+            _step_block(task, it, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s,
+                        actions, s.ws[c], out)
     else:
         for c in range(nblk):
-            _step_block(task, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s, actions, s.ws[0],
-                        out)
+            _step_block(task, it, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s,
+                        actions, s.ws[0], out)
     j = 0
     for i in range(n):  # the rows not stepped count the step too (restarts are then set to 0)
         if j < nf and fly[j] == i:

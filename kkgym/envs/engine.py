@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from kkgym.envs import batch as C
 from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, real_in
 from kkgym.envs.draws import compiled_state
+from kkgym.envs.integrators import Integrator
 from kkgym.envs.layout import (
     N_CFG,
     N_DIAG,
@@ -39,7 +40,7 @@ from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.rewards import RewardWeights
 from kkgym.envs.threads import _AutoParallel
 from kkgym.physics import kernel as K
-from kkgym.physics.params import TorusParams
+from kkgym.physics.params import MemoryMode, Model, TorusParams
 
 #: Keys ``reset(options=...)`` accepts, with their units.
 RESET_OPTIONS = {
@@ -100,6 +101,11 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
             f"options[{name!r}] must have norm <= {bound!r} (set by {why}), got {value!r} (norm {n!r})"
         )
     return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def torus_kind(params: TorusParams) -> str:
+    """The kind of kernel integrator a torus needs (a key of kkgym.physics.kernel.INTEGRATORS)."""
+    return K.kind_of(params.model is Model.KIRCHHOFF, params.memory is MemoryMode.ELAPSED)
 
 
 def numba_threads() -> int:
@@ -178,11 +184,30 @@ class Engine:
         self._bind()
 
     def _bind(self) -> None:
-        self._step_scalar = C.Bound(C.step_scalar)
-        self._vector_step = C.Bound(C.vector_step)
+        # The integrator of the rows' tori (kkgym.envs.integrators): the nominal torus's kind until
+        # a row gets a torus of another kind, then the kind serving both (for good: the general
+        # integrators give the same numbers, and switching back would only save their compile).
+        self.kind = torus_kind(self.config.nominal)
+        self._steps: dict[str, tuple[C.Bound, C.Bound, Integrator, Integrator]] = {}
+        self._use_kind(self.kind)
         self._start_rows = C.Bound(C.start_rows)
         self._outcomes = C.Bound(C.outcomes)
         self._finite = C.Bound(C.actions_finite)
+
+    def _use_kind(self, kind: str) -> None:
+        """Step with the integrators of ``kind`` (compiled at the first step that needs them)."""
+        if kind not in self._steps:
+            self._steps[kind] = (C.Bound(C.step_scalar), C.Bound(C.vector_step),
+                                 Integrator(kind, False), Integrator(kind, True))
+        self.kind = kind
+        self._step_scalar, self._vector_step, self._scalar_it, self._vector_it = self._steps[kind]
+
+    def _note_torus(self, params: TorusParams) -> None:
+        """A row now holds ``params``: widen the integrators' kind if it is of another kind."""
+        if params is not self.config.nominal:
+            kind = K.union_kind(self.kind, torus_kind(params))
+            if kind != self.kind:
+                self._use_kind(kind)
 
     def set_step_limit(self, max_steps: int | None) -> None:
         """The step limit (max_episode_steps) the episode-end rule applies; None for none."""
@@ -265,6 +290,7 @@ class Engine:
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
         self.params[i] = params
+        self._note_torus(params)
 
     def _draw_in_python(self, m: int, gens: list[np.random.Generator]) -> list[TorusParams] | None:
         """The draws of the restarts st.rows[:m], each from its own generator gens[i], as
@@ -293,6 +319,7 @@ class Engine:
         else:
             for k, i in enumerate(rows):
                 self.params[i] = params[k]
+                self._note_torus(params[k])
 
     def use_generators(self, rows: Any, gens: list[np.random.Generator]) -> None:
         """Note the generators of the listed rows for the compiled draws of their autoresets
@@ -373,8 +400,8 @@ class Engine:
         par = auto.choose() if self.parallel is None else self.parallel
         timed = self.parallel is None and auto.probing  # only probe steps are timed
         t0 = time.perf_counter() if timed else 0.0
-        count = int(self._vector_step(self.task, self.batch, self.starts, out, actions, m, draw,
-                                      par))
+        count = int(self._vector_step(self.task, self._vector_it, self.batch, self.starts, out,
+                                      actions, m, draw, par))
         if timed:
             auto.record(par, time.perf_counter() - t0)
         if count == -1:
@@ -394,7 +421,7 @@ class Engine:
         Raises ValueError, changing nothing, if an action is NaN or infinite; finite values are
         clipped to [-1, 1] in the compiled step.
         """
-        if not self._step_scalar(self.task, self.batch, self.starts, out, actions):
+        if not self._step_scalar(self.task, self._scalar_it, self.batch, self.starts, out, actions):
             raise_nonfinite(actions)
 
     # ----- accessors ----------------------------------------------------------------------------

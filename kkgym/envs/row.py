@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym._jit import jit, jit_inline, jit_rows
+from kkgym.envs.integrators import integrate
 from kkgym.envs.layout import KEY_SCALE, Cfg, Diag, Draw, Flag, Info, Limit, Obs, Override, Rng
 from kkgym.envs.noise import NOISE_CLIP, clip, normal_zig, tnormal
 from kkgym.envs.records import Batch, Outcome, Starts
@@ -35,7 +36,7 @@ from kkgym.physics.state import N_STATE, S, rotation
 # ----- a control step, in order ----------------------------------------------------------------
 @jit_inline
 def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch,
-              actions: NDArray[np.float32], integrate: Any, ws: NDArray[np.float64],
+              actions: NDArray[np.float32], it: Any, ws: NDArray[np.float64],
               out: Outcome) -> None:
     """One control step of the rows rows[start:start + cnt] (all FLYING).
 
@@ -44,38 +45,20 @@ def step_rows(task: Any, rows: NDArray[np.int64], start: int, cnt: int, s: Batch
         rows, start, cnt: the rows stepped.
         s: the batch.
         actions: (N, 3) float32, finite (clipped to [-1, 1] here).
-        integrate: the kernel's advance of listed rows, integrate(b, rows, start, cnt, h, nsub,
-            land, ws): kkgym.physics.kernel.advance_chunk (the block path) or :func:`advance_listed`.
+        it: the kernel's integrator of these rows (a kkgym.envs.integrators.Integrator: the
+            scalar or the block path, for the kind of torus the rows hold).
         ws: the kernel's scratch space for one block (kkgym.physics.kernel.WORKSPACE floats).
         out: the step's outcome, by row.
     """
     for k in range(start, start + cnt):
         torque(rows[k], s, actions)
     i0 = rows[start]  # an Engine's rows share the substep
-    integrate(s.b, rows, start, cnt, s.cfg[i0, Cfg.H], int(s.cfg[i0, Cfg.NSUB]), True, ws)
+    integrate(it, s.b, rows, start, cnt, s.cfg[i0, Cfg.H], int(s.cfg[i0, Cfg.NSUB]), True, ws)
     for k in range(start, start + cnt):
         i = rows[k]
         finish(task, i, s)
         s.steps[i] += 1
         outcome(i, False, s, out)
-
-
-@jit_rows
-def advance_listed(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
-                   h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
-    """The kernel's scalar path over rows[start:start + cnt] (what a single env compiles: not the
-    block path of kkgym.physics.kernel.advance_chunk, which gives the same numbers).
-
-    Args:
-        b: the batch buffer.
-        rows, start, cnt: the rows.
-        h: the substep, s.
-        nsub: substeps.
-        land: stop at contact.
-        ws: unused (advance_chunk's scratch space).
-    """
-    for k in range(start, start + cnt):
-        K.advance_row(b, rows[k], h, nsub, land)
 
 
 @jit_inline

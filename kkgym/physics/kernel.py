@@ -177,7 +177,7 @@ def _f(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool
 
 
 @_jit_inline
-def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bool = False) -> Vec:
+def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
     """dy/dt of the Kirchhoff model (docs/physics.md §10) at (t, y), body torque (u0, u1, u2) N m.
 
     Per unit displaced mass m_f, with mu1 = gamma + k1 + B_U delta, mu3 = gamma + k3 + B_U delta:
@@ -190,7 +190,7 @@ def _f_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, fixed: bo
     gamma = p[_GAMMA]
     g = p[_G]
     dk = p[_K3] - p[_K1]  # (mu3 - mu1), the memory term being isotropic
-    if fixed or not p[_TAU] < 0.0:
+    if not p[_TAU] < 0.0:
         im1 = p[_IMU1]
         im3 = p[_IMU3]
     else:  # ELAPSED memory: tau = t
@@ -260,13 +260,13 @@ def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
 
 
 @_jit_inline
-def _rk4_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
-           fixed: bool = False) -> Vec:
-    """:func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k`."""
-    k1 = _f_k(t, y, p, u0, u1, u2, fixed)
-    k2 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2, fixed)
-    k3 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2, fixed)
-    k4 = _f_k(t + h, _axpy(y, h, k3), p, u0, u1, u2, fixed)
+def _rk4_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
+    """:func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k` (no ``fixed``: Kirchhoff
+    rows never take the vectorised block path, the only caller that promises FIXED memory)."""
+    k1 = _f_k(t, y, p, u0, u1, u2)
+    k2 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
+    k3 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2)
+    k4 = _f_k(t + h, _axpy(y, h, k3), p, u0, u1, u2)
     return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -664,84 +664,164 @@ def _block_step_fixed(ws: NDArray[np.float64], m: float, s: float, land: bool) -
     _block_step_impl(ws, m, s, land, True)
 
 
-@_jit_rows
-def _advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
-                   h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
-    """Rows rows[start:start + cnt] (cnt <= LANES, all FLYING) by nsub substeps, as advance_row."""
-    W = LANES
-    for L in range(W):
-        i = rows[start + L] if cnt > L else rows[start]  # idle lanes copy lane 0 (and are ignored)
-        for j in range(N_STATE):
-            ws[j * W + L] = b[i, j]
-        t = b[i, B_T]
-        ws[_WT * W + L] = t
-        for j in range(N_PAPER_PARAMS):
-            ws[(_WP + j) * W + L] = b[i, B_P + j]
-        for j in range(3):
-            ws[(_WU + j) * W + L] = b[i, B_U + j]
-        rc = _rate_coefficients(load_params(b, i))
-        for j in range(4):
-            ws[(_WRC + j) * W + L] = rc[j]
-        ws[_WNEAR * W + L] = b[i, B_P + _R] + b[i, B_P + _r]
-        ok = cnt > L and math.isfinite(t) and _finite(_load_row(b, i))
-        ws[_WACT * W + L] = 1.0 if ok else 0.0
-        ws[_WFAIL * W + L] = float(nsub) if ok else 0.0
-    fixed = True
-    for L in range(cnt):
-        fixed = fixed and b[rows[start + L], B_P + _TAU] >= 0.0
-    for s in range(nsub):
-        kmax = _block_begin(ws, h, float(s))
-        if kmax == 0:
-            break
-        for m in range(kmax):
-            if fixed:
-                _block_step_fixed(ws, float(m), float(s), land)
-            else:
-                _block_step(ws, float(m), float(s), land)
-    for L in range(cnt):
-        i = rows[start + L]
-        fail = int(ws[_WFAIL * W + L])
-        v = _lane_state(ws, L)
-        t = ws[_WT * W + L]
-        if fail >= nsub:
-            if _finite(v):
-                for j in range(N_STATE):
-                    b[i, j] = v[j]
-                b[i, B_T] = t
-            else:  # as advance_row: the row keeps the state it had when the call began
-                b[i, B_STATUS] = NUMERICAL_ERROR
-            continue
-        if fail == 0:
-            advance_row(b, i, h, nsub, land)
-            continue
-        # Finish on the scalar path from the start of substep `fail`; after a numerical error the
-        # row gets back the state it had when the call began, as advance_row would leave it.
-        y0 = _load_row(b, i)
-        t0 = b[i, B_T]
-        for j in range(N_STATE):
-            b[i, j] = v[j]
-        b[i, B_T] = t
-        advance_row(b, i, h, nsub - fail, land)
-        if b[i, B_STATUS] == NUMERICAL_ERROR:
+def _block_integrator(row: Callable[..., None], any_memory: bool,
+                      step_any: Callable[..., None]) -> Callable[..., None]:
+    """The block path for rows of the paper model: :func:`_advance_block`'s body with ``row`` (the
+    scalar path that finishes the lanes that leave the block path) and, when ``any_memory``,
+    ``step_any`` (:func:`_block_step`) for blocks with an ELAPSED-memory lane. Without
+    ``any_memory`` such a block is stepped row by row on ``row`` (the same numbers) and only
+    :func:`_block_step_fixed` is compiled in: compile only what the rows need (issue 16)."""
+
+    def advance_block(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
+                      h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
+        """Rows rows[start:start + cnt] (cnt <= LANES, all FLYING) by nsub substeps, as row."""
+        fixed = True
+        for L in range(cnt):
+            fixed = fixed and b[rows[start + L], B_P + _TAU] >= 0.0
+        if not (fixed or any_memory):
+            for L in range(cnt):
+                row(b, rows[start + L], h, nsub, land)
+            return
+        W = LANES
+        for L in range(W):
+            i = rows[start + L] if cnt > L else rows[start]  # idle lanes copy lane 0 (and are ignored)
             for j in range(N_STATE):
-                b[i, j] = y0[j]
-            b[i, B_T] = t0
+                ws[j * W + L] = b[i, j]
+            t = b[i, B_T]
+            ws[_WT * W + L] = t
+            for j in range(N_PAPER_PARAMS):
+                ws[(_WP + j) * W + L] = b[i, B_P + j]
+            for j in range(3):
+                ws[(_WU + j) * W + L] = b[i, B_U + j]
+            rc = _rate_coefficients(load_params(b, i))
+            for j in range(4):
+                ws[(_WRC + j) * W + L] = rc[j]
+            ws[_WNEAR * W + L] = b[i, B_P + _R] + b[i, B_P + _r]
+            ok = cnt > L and math.isfinite(t) and _finite(_load_row(b, i))
+            ws[_WACT * W + L] = 1.0 if ok else 0.0
+            ws[_WFAIL * W + L] = float(nsub) if ok else 0.0
+        for s in range(nsub):
+            kmax = _block_begin(ws, h, float(s))
+            if kmax == 0:
+                break
+            for m in range(kmax):
+                if fixed:
+                    _block_step_fixed(ws, float(m), float(s), land)
+                else:
+                    step_any(ws, float(m), float(s), land)
+        for L in range(cnt):
+            i = rows[start + L]
+            fail = int(ws[_WFAIL * W + L])
+            v = _lane_state(ws, L)
+            t = ws[_WT * W + L]
+            if fail >= nsub:
+                if _finite(v):
+                    for j in range(N_STATE):
+                        b[i, j] = v[j]
+                    b[i, B_T] = t
+                else:  # as advance_row: the row keeps the state it had when the call began
+                    b[i, B_STATUS] = NUMERICAL_ERROR
+                continue
+            if fail == 0:
+                row(b, i, h, nsub, land)
+                continue
+            # Finish on the scalar path from the start of substep `fail`; after a numerical error the
+            # row gets back the state it had when the call began, as advance_row would leave it.
+            y0 = _load_row(b, i)
+            t0 = b[i, B_T]
+            for j in range(N_STATE):
+                b[i, j] = v[j]
+            b[i, B_T] = t
+            row(b, i, h, nsub - fail, land)
+            if b[i, B_STATUS] == NUMERICAL_ERROR:
+                for j in range(N_STATE):
+                    b[i, j] = y0[j]
+                b[i, B_T] = t0
+
+    return advance_block
 
 
-@_jit_rows
-def advance_chunk(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
-                   h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
-    """Rows rows[start:start + cnt] (cnt <= LANES), on the block path when there are enough of them
-    and all are the paper model's (Kirchhoff rows take the scalar path); ws is a scratch array of
-    WORKSPACE floats."""
-    kirchhoff = False
-    for k in range(start, start + cnt):
-        kirchhoff = kirchhoff or b[rows[k], B_P + _MODEL] != 0.0
-    if cnt < MIN_BLOCK_ROWS or kirchhoff:
+def _listed_integrator(row: Callable[..., None]) -> Callable[..., None]:
+    """``integrate(b, rows, start, cnt, h, nsub, land, ws)``: ``row`` (the scalar path) of each of
+    rows[start:start + cnt] (all FLYING) in turn; ws is unused (:func:`advance_chunk`'s scratch)."""
+
+    def integrate(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
+                  h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
         for k in range(start, start + cnt):
-            advance_row(b, rows[k], h, nsub, land)
-    else:
-        _advance_block(b, rows, start, cnt, h, nsub, land, ws)
+            row(b, rows[k], h, nsub, land)
+
+    return integrate
+
+
+def _chunk_integrator(row: Callable[..., None], block: Callable[..., None],
+                      any_model: bool) -> Callable[..., None]:
+    """``integrate(b, rows, start, cnt, h, nsub, land, ws)`` over rows[start:start + cnt]
+    (cnt <= LANES, all FLYING): on ``block`` (the vectorised block path) when there are at least
+    MIN_BLOCK_ROWS of them, else on ``row`` (the scalar path) one by one. With ``any_model`` the
+    rows may be of either model, and a chunk holding a Kirchhoff row takes the scalar path. ws is a
+    scratch array of WORKSPACE floats."""
+
+    def integrate(b: NDArray[np.float64], rows: NDArray[np.int64], start: int, cnt: int,
+                  h: float, nsub: int, land: bool, ws: NDArray[np.float64]) -> None:
+        scalar = cnt < MIN_BLOCK_ROWS
+        if any_model:
+            for k in range(start, start + cnt):
+                scalar = scalar or b[rows[k], B_P + _MODEL] != 0.0
+        if scalar:
+            for k in range(start, start + cnt):
+                row(b, rows[k], h, nsub, land)
+        else:
+            block(b, rows, start, cnt, h, nsub, land, ws)
+
+    return integrate
+
+
+# Each integrator family compiles only its rows' code (issue 16: a first step compiles what it
+# needs). The block path exists for the paper model only; "fixed" promises FIXED memory in every row.
+#: Rows of either model, either memory: the general block path (the rows' P.MODEL and TAU choose).
+_advance_block = _jit_rows(_block_integrator(advance_row, True, _block_step))
+#: ... of the paper model, FIXED memory (the default torus): only _block_step_fixed compiled in.
+_advance_block_paper_fixed = _jit_rows(_block_integrator(_advance_row_paper, False,
+                                                         _block_step_fixed))
+#: ... of the paper model, either memory.
+_advance_block_paper = _jit_rows(_block_integrator(_advance_row_paper, True, _block_step))
+
+_listed_paper = _jit_rows(_listed_integrator(_advance_row_paper))
+_listed_kirchhoff = _jit_rows(_listed_integrator(_advance_row_kirchhoff))
+#: :func:`_listed_integrator` of :func:`advance_row`: rows of either model on the scalar path.
+advance_listed = _jit_rows(_listed_integrator(advance_row))
+#: :func:`_chunk_integrator` over rows of any model: the kernel's own (advance, advance_parallel).
+advance_chunk = _jit_rows(_chunk_integrator(advance_row, _advance_block, True))
+advance_chunk.__doc__ = _chunk_integrator.__doc__
+
+#: Integrators by the kind of rows they serve (Engine picks one by its tori, see :func:`kind_of`):
+#: kind -> (scalar path, the path of a vector step). Each is integrate(b, rows, start, cnt, h,
+#: nsub, land, ws) as :func:`advance_chunk`, and each gives every row the numbers advance_row gives
+#: it (tests/physics/test_block_path.py).
+INTEGRATORS: dict[str, tuple[Callable[..., None], Callable[..., None]]] = {
+    "paper-fixed": (_listed_paper, _jit_rows(_chunk_integrator(
+        _advance_row_paper, _advance_block_paper_fixed, False))),
+    "paper": (_listed_paper, _jit_rows(_chunk_integrator(
+        _advance_row_paper, _advance_block_paper, False))),
+    "kirchhoff": (_listed_kirchhoff, _listed_kirchhoff),
+    "any": (advance_listed, advance_chunk),
+}
+
+
+def kind_of(model_is_kirchhoff: bool, elapsed_memory: bool) -> str:
+    """The key of :data:`INTEGRATORS` serving rows of one torus."""
+    if model_is_kirchhoff:
+        return "kirchhoff"
+    return "paper" if elapsed_memory else "paper-fixed"
+
+
+def union_kind(a: str, b: str) -> str:
+    """The key of :data:`INTEGRATORS` serving rows of both kinds."""
+    if a == b:
+        return a
+    if "kirchhoff" in (a, b) or "any" in (a, b):
+        return "any"
+    return "paper"
 
 
 @_jit
