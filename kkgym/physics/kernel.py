@@ -407,14 +407,15 @@ def row_clearance(b: NDArray[np.float64], i: int) -> float:
     return _clearance(_load_row(b, i), load_params(b, i))
 
 
-def _row_integrator(step: Callable[..., Vec], load: Callable[..., ParamVec],
+def _row_integrator(hot: Callable[..., Vec], step: Callable[..., Vec], load: Callable[..., ParamVec],
                     rates: Callable[[ParamVec], tuple[float, float, float, float]]
                     ) -> Callable[[NDArray[np.float64], int, float, int, bool], None]:
-    """The body of :func:`advance_row` for one model: its RK4 step (a compiled function that is
-    called, not inlined: :func:`_rk4_call` or :func:`_rk4_k_call`), its parameter loader and its
-    rate coefficients (compile-time constants of the closure). One body serves both models, and
-    each compiled function holds only its own model's arithmetic: compiling both models' inlined
-    right-hand sides into one function took five times as long."""
+    """The body of :func:`advance_row` for one model: its RK4 step at the hot site (``hot``: the
+    step of every substep, inlined or called) and in the contact search (``step``: a compiled
+    function that is called, not inlined: :func:`_rk4_call` or :func:`_rk4_k_call`), its parameter
+    loader and its rate coefficients (compile-time constants of the closure). One body serves both
+    models, and each compiled function holds only its own model's arithmetic: compiling both
+    models' inlined right-hand sides into one function took five times as long."""
 
     def advance_model_row(b: NDArray[np.float64], i: int, h: float, nsub: int,
                           land: bool) -> None:
@@ -445,7 +446,7 @@ def _row_integrator(step: Callable[..., Vec], load: Callable[..., ParamVec],
                 tw = t
                 redo = False
                 for _i in range(k):
-                    wn = step(tw, w, p, u0, u1, u2, hk)
+                    wn = hot(tw, w, p, u0, u1, u2, hk)
                     if _subdivision(wn, rc, hk) > 1:
                         redo = True
                         break
@@ -526,8 +527,17 @@ def _rk4_k_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h:
     return _rk4_k(t, y, p, u0, u1, u2, h)
 
 
-_advance_row_paper = _jit_rows(_row_integrator(_rk4_call, load_params, _rate_coefficients))
-_advance_row_kirchhoff = _jit_rows(_row_integrator(_rk4_k_call, load_params_all,
+# Two builds of the paper model's row integrator. The envs' (kkgym.envs.integrators) calls the RK4
+# step everywhere: their first step compiles in about half the CPU time. The kernel's own API
+# (advance_row, hence advance, advance_parallel and the general integrators) inlines it at the hot
+# site, the step tried in every substep (the contact search keeps the call): ~10 % faster per
+# step, for long simulations, at ~8 s more CPU on the first call that compiles it. The same IEEE
+# operations in the same order either way, so the same numbers (tests/envs/test_integrators.py).
+_advance_row_paper = _jit_rows(_row_integrator(_rk4_call, _rk4_call, load_params,
+                                               _rate_coefficients))
+_advance_row_paper_inlined = _jit_rows(_row_integrator(_rk4, _rk4_call, load_params,
+                                                       _rate_coefficients))
+_advance_row_kirchhoff = _jit_rows(_row_integrator(_rk4_k_call, _rk4_k_call, load_params_all,
                                                    _rate_coefficients_k))
 
 
@@ -538,7 +548,7 @@ def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool)
     if b[i, B_P + _MODEL] != 0.0:
         _advance_row_kirchhoff(b, i, h, nsub, land)
     else:
-        _advance_row_paper(b, i, h, nsub, land)
+        _advance_row_paper_inlined(b, i, h, nsub, land)
 
 
 # ----- the vectorised block path -------------------------------------------------------------------
