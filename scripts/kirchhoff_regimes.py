@@ -9,7 +9,8 @@ planar path can leave its plane: the generic release), or exactly in a plane of 
 planar release, whose path stays in that plane). The dimensionless moment of inertia
 I* = I1 / (rho_f (D + d)^5) is set by the density ratio, the Galileo (Archimedes) number
 Ga = sqrt(g D^3 |gamma - 1|) / nu by the viscosity.
-The path after the first ``--transient`` seconds is classified by kkgym.regimes (docs/regimes.md);
+The path after the first ``--transient`` seconds is classified by kkgym.regimes' sustained verdict
+(docs/regimes.md: the regime must hold in each third of it);
 a TUMBLING path whose flips come at irregular intervals (coefficient of variation of the intervals
 above CHAOTIC_FLIP_CV) is reported as CHAOTIC, the intermittent flipping that Field et al. call
 chaotic. Three maps: the DISK closure (a thin perforated disk's circulation) with both releases,
@@ -34,7 +35,7 @@ from kkgym.physics import kernel as K
 from kkgym.physics.params import TorusParams
 from kkgym.physics.simulate import make_buffer
 from kkgym.physics.state import make_state, quat_from_tilt, rotation_matrix
-from kkgym.regimes import Regime, Trajectory, classify
+from kkgym.regimes import Regime, Trajectory, classify_sustained
 
 EPS = 0.2
 D = 0.05
@@ -83,14 +84,16 @@ def trajectory(states: np.ndarray, D: float) -> Trajectory:
 
 
 def regime_of(states: np.ndarray, D: float, transient: float) -> tuple[str, dict[str, float]]:
-    """The classifier's regime after the transient, TUMBLING split into regular and chaotic."""
+    """The sustained regime after the transient (it must hold in every third of the rest,
+    kkgym.regimes.classify_sustained), TUMBLING split into regular and chaotic."""
+    sus = classify_sustained(trajectory(states, D), transient=transient)
+    res = sus.whole
     tr = trajectory(states, D).window(transient)
-    res = classify(tr)
     e3z = rotation_matrix(tr.quat)[:, 2, 2]
     crossings = tr.t[1:][np.sign(e3z[1:]) != np.sign(e3z[:-1])]
     cv = float(np.std(np.diff(crossings)) / np.mean(np.diff(crossings))) \
         if len(crossings) >= 4 else float("nan")
-    regime = res.regime
+    regime = sus.regime
     if regime is Regime.TUMBLING and cv > CHAOTIC_FLIP_CV:
         regime = Regime.CHAOTIC
     speed = float(np.mean(-tr.velocity[:, 2]))
