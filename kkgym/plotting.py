@@ -45,9 +45,14 @@ def plot_falls(
     to scale (x, y and z alike, see MAX_Z_STRETCH). Returns the matplotlib figure (and writes it
     to ``path`` when given).
     """
+    from kkgym.envs.rendering import corner_ticks
+
     plt = _plt()
     n = len(falls)
-    fig = plt.figure(figsize=(4.2 * n, 7.4))
+    fig = plt.figure(figsize=(4.2 * n, 8.0))
+    # The 3D panels get the larger row, and room below for their x and y labels.
+    grid = fig.add_gridspec(2, n, height_ratios=(1.45, 1.0), hspace=0.25, left=0.07, right=0.97,
+                            bottom=0.07, top=0.9, wspace=0.3)
     for k, (label, states) in enumerate(falls):
         s = np.asarray(states, dtype=np.float64)
         x, y, z = s[:, 10], s[:, 11], s[:, 12]
@@ -56,7 +61,7 @@ def plot_falls(
             from kkgym.envs.regime_info import classify_path
 
             regime = classify_path(s, dt, D).value
-        ax = fig.add_subplot(2, n, k + 1, projection="3d")
+        ax = fig.add_subplot(grid[0, k], projection="3d")
         ax.plot(x, y, z, color="tab:blue", lw=1.2, label="path of the centre")
         ax.plot(x, y, np.zeros_like(z), color="0.55", lw=0.8, label="its projection on the bottom")
         ax.scatter([x[0]], [y[0]], [z[0]], color="tab:green", s=14, label="release")
@@ -74,13 +79,15 @@ def plot_falls(
         squeeze = stretch / MAX_Z_STRETCH
         ax.set_zlabel("z (m)" if squeeze <= 1.0 else f"z (m, drawn {squeeze:.1f}x shorter)",
                       fontsize=8)
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-            axis.set_major_locator(plt.MaxNLocator(4))
+        # x's largest and y's smallest tick meet at the front corner: neither is labelled.
+        ax.set_xticks(corner_ticks(cx - half, cx + half, drop="upper"))
+        ax.set_yticks(corner_ticks(cy - half, cy + half, drop="lower"))
+        ax.zaxis.set_major_locator(plt.MaxNLocator(4))
         ax.tick_params(labelsize=7, pad=0)
         ax.set_title(f"{label}\nregime: {regime}" if regime else label, fontsize=10)
         if k == 0:
             ax.legend(loc="upper left", fontsize=7, frameon=False, bbox_to_anchor=(-0.05, 1.02))
-        ax2 = fig.add_subplot(2, n, n + k + 1)
+        ax2 = fig.add_subplot(grid[1, k])
         t = dt * np.arange(len(s))
         ax2.plot(t, np.degrees(np.asarray(tilt_of(s[:, 6:10]))), color="tab:red", label="tilt")
         if success_tilt_deg is not None:
@@ -93,7 +100,6 @@ def plot_falls(
         ax2.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     if path is not None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=100)

@@ -18,6 +18,8 @@ from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
 
 WIDTH, HEIGHT, DPI = 800, 420, 80
+#: The path panel is to scale unless the fall is more than this many times as high as it is wide.
+MAX_Z_STRETCH = 3.0
 #: matplotlib backends that draw off-screen only: render_mode="human" would show nothing.
 NON_INTERACTIVE = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
 _FIX = ('use render_mode="rgb_array" and record the frames (gymnasium.wrappers.RecordVideo, or '
@@ -54,6 +56,25 @@ def torus_surface(
     return rr * np.cos(U), rr * np.sin(U), params.r * np.sin(V)
 
 
+def corner_ticks(lo: float, hi: float, drop: str, n: int = 3) -> list[float]:
+    """Two to ``n`` round tick values inside [lo, hi], at least a third of the range apart (a
+    foreshortened 3D axis has room for little more), leaving out the fifth of the range at its
+    ``drop`` end ("upper" or "lower"), where another axis's labels begin."""
+    from matplotlib.ticker import MaxNLocator
+
+    span = hi - lo
+    kept: list[float] = []
+    for bins in range(n, n + 4):  # finer steps until two ticks are left
+        kept = []
+        for v in MaxNLocator(bins).tick_values(lo, hi):
+            inside = lo <= v <= hi and (v < hi - 0.2 * span if drop == "upper" else v > lo + 0.2 * span)
+            if inside and (not kept or v - kept[-1] >= span / 3.0) and len(kept) < n:
+                kept.append(float(v))
+        if len(kept) >= 2:
+            break
+    return kept
+
+
 class TorusRenderer:
     """Draws the torus in its orientation, its path so far, the bottom and a tilt readout."""
 
@@ -65,8 +86,12 @@ class TorusRenderer:
         if human:
             self._plt.ion()
         self.fig = self._plt.figure(figsize=(WIDTH / DPI, HEIGHT / DPI), dpi=DPI)
-        self.ax = self.fig.add_subplot(1, 2, 1, projection="3d")
-        self.ax_close = self.fig.add_subplot(1, 2, 2, projection="3d")
+        # The two panels fill the frame (the default margins leave half of it blank), the path's a
+        # little wider than the close-up, which needs no axes.
+        grid = self.fig.add_gridspec(1, 2, width_ratios=(1.25, 1.0), left=0.0, right=1.0,
+                                     bottom=0.1, top=0.9, wspace=0.0)
+        self.ax = self.fig.add_subplot(grid[0], projection="3d")
+        self.ax_close = self.fig.add_subplot(grid[1], projection="3d")
 
     def draw(self, path: NDArray[np.float64], params: TorusParams,
              release_height: float, time: float = 0.0) -> NDArray[np.uint8]:
@@ -90,14 +115,22 @@ class TorusRenderer:
         ax.set_xlim(cx - half, cx + half)
         ax.set_ylim(cy - half, cy + half)
         ax.set_zlim(0.0, top)
-        ax.set_box_aspect((1.0, 1.0, min(3.0, top / (2.0 * half))))
-        # Few, small tick labels: the default ones (7-8 per axis at 10 pt) overlap at this size.
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-            axis.set_major_locator(self._plt.MaxNLocator(3))
-        ax.tick_params(labelsize=7, pad=1)
-        ax.set_xlabel("x (m)", fontsize=8, labelpad=2)
-        ax.set_ylabel("y (m)", fontsize=8, labelpad=2)
-        ax.set_zlabel("z (m)", fontsize=8, labelpad=2)
+        # To scale (x, y, z alike) unless the fall is more than MAX_Z_STRETCH times as high as the
+        # box is wide; then z is drawn shorter, and its label says by how much.
+        stretch = top / (2.0 * half)
+        ax.set_box_aspect((1.0, 1.0, min(MAX_Z_STRETCH, stretch)))
+        # Few tick labels, large enough to read in a GIF at half width: the default ones (7-8 per
+        # axis) overlap at this size. x's largest and y's smallest tick meet at the front corner
+        # (the default view), so neither is labelled.
+        ax.set_xticks(corner_ticks(cx - half, cx + half, drop="upper"))
+        ax.set_yticks(corner_ticks(cy - half, cy + half, drop="lower"))
+        ax.zaxis.set_major_locator(self._plt.MaxNLocator(4))
+        ax.tick_params(labelsize=9, pad=0)
+        ax.set_xlabel("x (m)", fontsize=10, labelpad=0)
+        ax.set_ylabel("y (m)", fontsize=10, labelpad=0)
+        squeeze = stretch / MAX_Z_STRETCH
+        ax.set_zlabel("z (m)" if squeeze <= 1.0 else f"z (m), drawn {squeeze:.1f}x shorter",
+                      fontsize=10, labelpad=8)
         tilt = math.degrees(float(tilt_of(y[6:10])))
         ax.set_title(f"t = {time:5.2f} s   height {pos[2]:.3f} m")
         # Close-up: the torus at the origin in its orientation, with the vertical for reference.
