@@ -3,7 +3,7 @@ kernel's integration.
 
 The paper's (15), Omega1 = ±omega1 sin(d²/(4D² + 5d²) · Omega3(0)/omega3 · exp(-omega3 t)), is
 schematic: it drops the integration constant (a phase) and inherits the misprinted I3, under which
-(I3 − I1)/I1 = d²/(4D² + 5d²) ≈ 0.01. The exact solution (PHYSICS.md §4.2) is
+(I3 − I1)/I1 = d²/(4D² + 5d²) ≈ 0.01. The exact solution (docs/physics.md §2, "Closed forms") is
 z = Omega1 + i Omega2 = z(0) exp(−(c1/I1) t − i κ Omega3(0) (1 − exp(−omega3 t)) / omega3),
 κ = (I1 − I3)/I1. With the printed I3 the precession is slow (a few radians in a minute); with the
 true I3, κ ≈ −0.96 and Omega1 oscillates at about Omega3.
@@ -67,7 +67,7 @@ def eq15_with_phase(t: Array, params: TorusParams, omega0: Array) -> Array:
 
 
 def exact_omega1(t: Array, params: TorusParams, omega0: Array, c1: float) -> Array:
-    """Omega1(t) of PHYSICS.md §4.2, rad/s."""
+    """Omega1(t) of the exact solution (docs/physics.md §2, "Closed forms"), rad/s."""
     return cf.omega12(t, omega0, params.I1, params.I3, c1, params.c3)[0]
 
 
@@ -112,7 +112,7 @@ def figure(plt: Any, params: TorusParams, omega0: Array, c1_paper: bool, t_end: 
             ax.plot(tt, eq15_with_phase(tt, p, omega0), "-", color="tab:green", lw=5, alpha=0.35,
                     label="eq. (15) with its phase\nconstant, this panel's I3")
         ax.plot(tt, exact_omega1(tt, p, omega0, c1), "-", color="tab:blue", lw=1.2,
-                label="exact, PHYSICS.md §4.2")
+                label="exact, docs/physics.md §2")
         if i == 1:  # fast oscillation over a minute: markers would alias, draw a thin line
             tk, wk = kernel_omega1(p, omega0, c1, t_show, every=2)
             ax.plot(tk, wk, "-", lw=0.5, color="black", label=f"kernel RK4, h = {H} s")
