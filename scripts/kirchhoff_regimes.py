@@ -156,7 +156,9 @@ def pick_examples(grids: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str,
                       ("tumbling", "disk/generic"), ("chaotic", "disk/generic")):
         found = [c for c in grids[key] if c["regime"] == name]
         if found:
-            best = max(found, key=lambda c: (c["Ga"], -abs(math.log(c["gamma"]))))
+            # Ga rounded: the grid's Ga come out of nu with round-off (1e5 * (1 +- 1e-16)),
+            # which must not decide between two cells of the same row.
+            best = max(found, key=lambda c: (round(math.log10(c["Ga"]), 6), -abs(math.log(c["gamma"]))))
             out[name] = {**best, "release": key.split("/")[1]}
     return out
 
