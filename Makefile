@@ -7,7 +7,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.kkgym-installed
 
-.PHONY: install train test bench lint clean
+.PHONY: install train test bench lint docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,28 @@ bench: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check kkgym agents tests train.py benchmarks scripts
 	$(PY) -m mypy kkgym
+
+# Every file in docs/img, redrawn by the commands that the pages showing them name
+# (tests/test_docs.py checks that each file there is named here). 5.4 minutes (200 s of CPU) on
+# the shared 2 cores, load ~3, compiling included:
+#   fall.png                                  the README's fall, zero and pd (10 s)
+#   regime_map_sinusoidal.png, regime_map_rotating.png
+#                                             60 open-loop falls of 40 s (1 min), docs/regimes.md
+#   kirchhoff_regime_map.png, kirchhoff_falls.png, kirchhoff_regimes.json
+#                                             600 Kirchhoff falls of 150 s (40 s), docs/physics.md §10.6
+#   landflat.gif, zigzag.gif, helical.gif, chaotic.gif
+#                                             one held-out episode (reset seed 10000) of a
+#                                             controller that meets each id's task, as the README
+#                                             says (20-90 s each)
+IMG := docs/img
+docs: $(STAMP)
+	$(PY) scripts/plot_fall.py --env FallingTorus-v0 --controllers zero pd --seed 3 --out $(IMG)/fall.png
+	$(PY) scripts/regime_map.py --out $(IMG)
+	$(PY) scripts/kirchhoff_regimes.py --out $(IMG)
+	$(PY) -m kkgym watch FallingTorus-v0 --policy pretrained --seed 10000 --speed 2 --width 400 --gif $(IMG)/landflat.gif
+	$(PY) -m kkgym watch FallingTorusZigzag-v0 --policy zigzag_tilt --seed 10000 --speed 8 --width 400 --gif $(IMG)/zigzag.gif
+	$(PY) -m kkgym watch FallingTorusHelical-v0 --policy pretrained --seed 10000 --speed 8 --width 400 --gif $(IMG)/helical.gif
+	$(PY) -m kkgym watch FallingTorusChaotic-v0 --policy chaotifying_tilt --seed 10000 --speed 8 --width 400 --gif $(IMG)/chaotic.gif
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

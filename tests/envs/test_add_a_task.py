@@ -24,7 +24,7 @@ ID = "FallingTorusSteady-v0"
 
 
 def _blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    return re.findall(r"```python[^\n]*\n(.*?)```", DOC.read_text(), flags=re.S)
 
 
 @pytest.fixture(scope="module")
