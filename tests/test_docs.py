@@ -404,3 +404,14 @@ def test_python_block_ast_is_code() -> None:
     for b in ALL_BLOCKS:
         if b.lang == "python":
             ast.parse(b.code, b.where)
+
+
+def test_block_flags_are_read() -> None:
+    """The info-string words the runner honours: ``no-run`` (skipped, reported) and ``file=NAME``."""
+    text = "```python no-run\nx = 1\n```\n\n```python file=m.py\ny = 2\n```\n\n```text\nout\n```\n"
+    page = ROOT / "docs" / "_flags_example.md"
+    found = [(b.lang, b.flag("no-run"), b.flag("file"), b.code)
+             for b in (Block(page, 1, m.group("info").split()[0], tuple(m.group("info").split()[1:]),
+                             m.group("code")) for m in FENCE.finditer(text))]
+    assert found == [("python", "no-run", None, "x = 1\n"), ("python", None, "m.py", "y = 2\n"),
+                     ("text", None, None, "out\n")]
