@@ -16,10 +16,9 @@ from numpy.typing import NDArray
 from kkgym._optional import pyplot
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
+from kkgym.plotting import MAX_Z_STRETCH  # the path panel is to scale as the fall plots are
 
 WIDTH, HEIGHT, DPI = 800, 420, 80
-#: The path panel is to scale unless the fall is more than this many times as high as it is wide.
-MAX_Z_STRETCH = 3.0
 #: matplotlib backends that draw off-screen only: render_mode="human" would show nothing.
 NON_INTERACTIVE = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
 _FIX = ('use render_mode="rgb_array" and record the frames (gymnasium.wrappers.RecordVideo, or '
