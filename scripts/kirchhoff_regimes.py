@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     draw_falls(examples, args.duration, args.out / "kirchhoff_falls.png")
     result = {"eps": EPS, "D": D, "tilt0": TILT0, "releases": RELEASES, "duration": args.duration,
               "transient": args.transient, "grids": grids, "examples": examples}
-    (args.out / "kirchhoff_regimes.json").write_text(json.dumps(_rounded(result)) + "\n")
+    (args.out / "kirchhoff_regimes.json").write_text(json.dumps(_rounded(result), indent=1) + "\n")
     print(f"wrote {args.out / 'kirchhoff_regime_map.png'}, kirchhoff_falls.png, "
           "kirchhoff_regimes.json")
     return result
