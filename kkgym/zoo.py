@@ -18,6 +18,15 @@ count), or one the Zoo wrapped (``env_wrapper``). ``rl_zoo3.record_video`` build
 ``DummyVecEnv`` and is unaffected. With plain
 ``--gym-packages kkgym`` the Zoo uses its ``DummyVecEnv`` as usual.
 
+**Hyperparameter search (``-optimize``).** The Zoo's PPO sampler draws ``n_steps`` per env (32 to
+4096) and minibatches (4 to 1024) as for one env: with the project's 64 envs one rollout may be
+262 144 steps in 65 536 minibatches per epoch (up to 20 epochs), and PPO finishes a rollout
+whatever ``-n`` says. For an id the native vector env serves, :func:`sample_ppo_params` draws
+instead rollouts of 2^9 to 2^14 steps over all envs (8 to 256 per env at 64 envs) and minibatches
+of 2^7 to 2^12 (the whole rollout when larger), and everything else as the Zoo does (same names
+and ranges, so the Zoo's ``--trial-id`` converter reads the trials back); other ids keep the
+Zoo's sampler.
+
 **The shipped policies for ``enjoy``.** :func:`export_pretrained` writes each policy of
 :mod:`kkgym.pretrained` as ``{folder}/{algo}/{env_id}_{n}/{env_id}.zip`` with
 ``{env_id}/config.yml``, ``{env_id}/args.yml`` and ``{env_id}/vecnormalize.pkl``, where
@@ -29,8 +38,11 @@ Needs the ``train`` extra (``pip install "kkgym[train]"``).
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
+import math
 import shutil
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -91,12 +103,97 @@ def native_vec_env(env_fns: Sequence[Callable[[], gym.Env]], **vec_env_kwargs: A
                       info_keywords=keywords)
 
 
+#: Rollout sizes (n_steps x n_envs) and minibatch sizes :func:`sample_ppo_params` draws, as powers of 2.
+PPO_ROLLOUT_POW = (9, 14)
+PPO_BATCH_POW = (7, 12)
+#: The fewest steps per env in a rollout (GAE needs a few).
+PPO_MIN_STEPS_POW = 3
+#: The env id of the trial the current thread runs (set around the Zoo's objective, which
+#: optuna runs in one thread per job).
+_trial_env = threading.local()
+
+
+def is_native(env_id: str | None) -> bool:
+    """Whether kkgym's native vector env serves ``env_id`` (its registration's vector entry point)."""
+    from kkgym.agents.common import NATIVE_VECTOR_ENTRY
+
+    if env_id is None or env_id not in gym.registry:
+        return False
+    return gym.spec(env_id).vector_entry_point == NATIVE_VECTOR_ENTRY
+
+
+def ppo_steps_pow_range(n_envs: int) -> tuple[int, int]:
+    """The range of ``n_steps_pow`` (steps per env, a power of 2) that makes rollouts of
+    2^PPO_ROLLOUT_POW steps over ``n_envs`` envs, and at least 2^PPO_MIN_STEPS_POW per env."""
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+    envs_pow = math.floor(math.log2(n_envs))
+    lo = max(PPO_MIN_STEPS_POW, PPO_ROLLOUT_POW[0] - envs_pow)
+    return lo, max(lo, PPO_ROLLOUT_POW[1] - envs_pow)
+
+
+def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict[str, Any]
+                      ) -> dict[str, Any]:
+    """The Zoo's PPO sampler (``rl_zoo3.hyperparams_opt.sample_ppo_params``), with rollout and
+    minibatch sizes for a batch of ``n_envs`` envs when the trial's id is kkgym's (see the module
+    docstring); any other id gets the Zoo's own."""
+    from rl_zoo3 import hyperparams_opt
+
+    if not is_native(getattr(_trial_env, "env_id", None)):
+        return hyperparams_opt.sample_ppo_params(trial, n_actions, n_envs, additional_args)
+    steps_lo, steps_hi = ppo_steps_pow_range(n_envs)
+    batch_size_pow = trial.suggest_int("batch_size_pow", *PPO_BATCH_POW)
+    n_steps_pow = trial.suggest_int("n_steps_pow", steps_lo, steps_hi)
+    # the rest exactly as the Zoo's sampler (names, ranges, choices)
+    one_minus_gamma = trial.suggest_float("one_minus_gamma", 0.0001, 0.03, log=True)
+    one_minus_gae_lambda = trial.suggest_float("one_minus_gae_lambda", 0.0001, 0.1, log=True)
+    learning_rate = trial.suggest_float("learning_rate", 1e-5, 0.002, log=True)
+    ent_coef = trial.suggest_float("ent_coef", 0.00000001, 0.1, log=True)
+    clip_range = trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3, 0.4])
+    n_epochs = trial.suggest_categorical("n_epochs", [1, 5, 10, 20])
+    max_grad_norm = trial.suggest_float("max_grad_norm", 0.3, 2)
+    net_arch = trial.suggest_categorical("net_arch", ["tiny", "small", "medium"])
+    activation_fn = trial.suggest_categorical("activation_fn", ["tanh", "relu"])
+    params = hyperparams_opt.convert_onpolicy_params({
+        "n_steps_pow": n_steps_pow, "batch_size_pow": batch_size_pow,
+        "one_minus_gamma": one_minus_gamma, "one_minus_gae_lambda": one_minus_gae_lambda,
+        "learning_rate": learning_rate, "ent_coef": ent_coef, "clip_range": clip_range,
+        "n_epochs": n_epochs, "max_grad_norm": max_grad_norm, "net_arch": net_arch,
+        "activation_fn": activation_fn,
+    })
+    # a minibatch larger than the rollout is the whole rollout (what SB3 does, with a warning)
+    params["batch_size"] = min(params["batch_size"], params["n_steps"] * n_envs)
+    trial.set_user_attr("gamma", 1 - one_minus_gamma)
+    trial.set_user_attr("n_steps", params["n_steps"])
+    trial.set_user_attr("batch_size", params["batch_size"])
+    return params
+
+
 def install() -> None:
-    """Make the Zoo's ExperimentManager build vector envs with :func:`native_vec_env`."""
+    """Make the Zoo's ExperimentManager build vector envs with :func:`native_vec_env`, and draw
+    PPO trials of kkgym ids with :func:`sample_ppo_params`."""
     from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     # staticmethod: the Zoo reads it as self.default_vec_env_cls, which would bind a plain function
     ExperimentManager.default_vec_env_cls = staticmethod(native_vec_env)  # type: ignore[assignment]
+    # the Zoo looks its sampler up in this dict (by algo) inside ExperimentManager.objective,
+    # which passes no env id: the objective records it for the thread it runs in
+    HYPERPARAMS_SAMPLER["ppo"] = sample_ppo_params
+    zoo_objective = ExperimentManager.objective
+    if getattr(zoo_objective, "_kkgym_wrapped", False):
+        return
+
+    @functools.wraps(zoo_objective)
+    def objective(self: Any, trial: Any) -> float:
+        _trial_env.env_id = self.env_name.gym_id
+        try:
+            return zoo_objective(self, trial)
+        finally:
+            _trial_env.env_id = None
+
+    objective._kkgym_wrapped = True  # type: ignore[attr-defined]
+    ExperimentManager.objective = objective  # type: ignore[method-assign]
 
 
 def _next_run_dir(algo_dir: Path, env_id: str) -> Path:
