@@ -82,3 +82,17 @@ def test_install_sets_the_zoos_default_vec_env_cls() -> None:
     assert ExperimentManager.default_vec_env_cls is zoo.native_vec_env
     manager = ExperimentManager.__new__(ExperimentManager)
     assert manager.default_vec_env_cls is zoo.native_vec_env
+
+
+def test_install_sets_the_ppo_sampler_and_wraps_the_objective_once() -> None:
+    """-optimize looks the sampler up in HYPERPARAMS_SAMPLER; the objective that tells it the id
+    is wrapped once however often the module installs itself."""
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+    zoo.install()
+    zoo.install()
+    assert HYPERPARAMS_SAMPLER["ppo"] is zoo.sample_ppo_params
+    objective = ExperimentManager.objective
+    assert objective._kkgym_wrapped  # type: ignore[attr-defined]
+    assert not getattr(objective.__wrapped__, "_kkgym_wrapped", False)  # type: ignore[attr-defined]
