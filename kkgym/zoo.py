@@ -93,14 +93,17 @@ def native_vec_env(env_fns: Sequence[Callable[[], gym.Env]], **vec_env_kwargs: A
         return DummyVecEnv(list(env_fns), **vec_env_kwargs)
     assert spec is not None
     kwargs = {k: v for k, v in (spec.kwargs or {}).items() if k != "render_mode"}
-    venv = FallingTorusSB3VecEnv(num_envs=len(env_fns), max_episode_steps=spec.max_episode_steps,
-                                 **kwargs)
     import torch
 
-    # numba's threading layer resets torch's thread count after a batch step (see
-    # keep_torch_threads): keep the count the Zoo set (--num-threads), or torch's default.
-    return VecMonitor(keep_torch_threads(venv, torch.get_num_threads()), filename=filename,
-                      info_keywords=keywords)
+    # numba's threading layer resets torch's thread count after a batch call, building the env
+    # included (see keep_torch_threads): keep the count the Zoo set (--num-threads), or torch's
+    # default, read before the env exists. Read after, it was numba's, and every later env of the
+    # process (the Zoo's eval env, the next -optimize trial) kept that one.
+    threads = torch.get_num_threads()
+    venv = FallingTorusSB3VecEnv(num_envs=len(env_fns), max_episode_steps=spec.max_episode_steps,
+                                 **kwargs)
+    torch.set_num_threads(threads)
+    return VecMonitor(keep_torch_threads(venv, threads), filename=filename, info_keywords=keywords)
 
 
 #: Rollout sizes (n_steps x n_envs) and minibatch sizes :func:`sample_ppo_params` draws, as powers of 2.

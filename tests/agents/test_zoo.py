@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +72,36 @@ def test_native_vec_env_cls() -> None:
     venv = make_vec_env("Pendulum-v1", n_envs=2, vec_env_cls=zoo.native_vec_env)
     assert isinstance(venv, DummyVecEnv)
     venv.close()
+
+
+#: A fresh process as the Zoo's: torch's thread count set (--num-threads 1), the eval env of 1
+#: built (the Zoo's callbacks come first), then the training batch of 64, both stepped (training
+#: last); prints the count after the builds and at the end.
+THREADS_SCRIPT = textwrap.dedent("""
+    import numpy as np, torch
+    torch.set_num_threads(1)
+    from stable_baselines3.common.env_util import make_vec_env
+    from kkgym import zoo
+    evaluation = make_vec_env("FallingTorus-v0", n_envs=1, vec_env_cls=zoo.native_vec_env)
+    train = make_vec_env("FallingTorus-v0", n_envs=64, vec_env_cls=zoo.native_vec_env)
+    after_build = torch.get_num_threads()
+    for venv in (evaluation, train):
+        venv.reset()
+        venv.step(np.zeros((venv.num_envs, 3), np.float32))
+    print(after_build, torch.get_num_threads())
+""")
+
+
+def test_native_vec_env_keeps_the_torch_threads_the_zoo_set() -> None:
+    """Building the batch of 64 after the eval env (kernels loaded from the cache) starts numba's
+    OpenMP threading layer, which resets torch's thread count to the cores' (2 here). Read after
+    the build, as native_vec_env did, that count was re-applied after every training step: the
+    Zoo ran torch on 2 threads against numba's workers (-optimize trials took 2-9x the CPU)."""
+    for _ in range(2):  # the first run may compile; the second loads the cache, as users' runs do
+        out = subprocess.run([sys.executable, "-c", THREADS_SCRIPT], capture_output=True,
+                             text=True, check=False, timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split()[-2:] == ["1", "1"]
 
 
 def test_install_sets_the_zoos_default_vec_env_cls() -> None:
