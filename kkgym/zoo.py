@@ -97,8 +97,8 @@ def native_vec_env(env_fns: Sequence[Callable[[], gym.Env]], **vec_env_kwargs: A
 
     # numba's threading layer resets torch's thread count after a batch call, building the env
     # included (see keep_torch_threads): keep the count the Zoo set (--num-threads), or torch's
-    # default, read before the env exists. Read after, it was numba's, and every later env of the
-    # process (the Zoo's eval env, the next -optimize trial) kept that one.
+    # default, read before the env exists. Read after, it was numba's (the cores'), which this
+    # env's wrapper, and every later env's (the next -optimize trial), then re-applied.
     threads = torch.get_num_threads()
     venv = FallingTorusSB3VecEnv(num_envs=len(env_fns), max_episode_steps=spec.max_episode_steps,
                                  **kwargs)
