@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +74,36 @@ def test_native_vec_env_cls() -> None:
     venv.close()
 
 
+#: A fresh process as the Zoo's: torch's thread count set (--num-threads 1), the eval env of 1
+#: built (the Zoo's callbacks come first), then the training batch of 64, both stepped (training
+#: last); prints the count after the builds and at the end.
+THREADS_SCRIPT = textwrap.dedent("""
+    import numpy as np, torch
+    torch.set_num_threads(1)
+    from stable_baselines3.common.env_util import make_vec_env
+    from kkgym import zoo
+    evaluation = make_vec_env("FallingTorus-v0", n_envs=1, vec_env_cls=zoo.native_vec_env)
+    train = make_vec_env("FallingTorus-v0", n_envs=64, vec_env_cls=zoo.native_vec_env)
+    after_build = torch.get_num_threads()
+    for venv in (evaluation, train):
+        venv.reset()
+        venv.step(np.zeros((venv.num_envs, 3), np.float32))
+    print(after_build, torch.get_num_threads())
+""")
+
+
+def test_native_vec_env_keeps_the_torch_threads_the_zoo_set() -> None:
+    """Building the batch of 64 after the eval env (kernels loaded from the cache) starts numba's
+    OpenMP threading layer, which resets torch's thread count to the cores' (2 here). Read after
+    the build, as native_vec_env did, that count was re-applied after every training step: the
+    Zoo ran torch on 2 threads against numba's workers (-optimize trials took 2-9x the CPU)."""
+    for _ in range(2):  # the first run may compile; the second loads the cache, as users' runs do
+        out = subprocess.run([sys.executable, "-c", THREADS_SCRIPT], capture_output=True,
+                             text=True, check=False, timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split()[-2:] == ["1", "1"]
+
+
 def test_install_sets_the_zoos_default_vec_env_cls() -> None:
     """The Zoo reads ``self.default_vec_env_cls`` (train) and the class attribute (enjoy): both
     are native_vec_env itself, not a method bound to the manager."""
@@ -82,3 +113,17 @@ def test_install_sets_the_zoos_default_vec_env_cls() -> None:
     assert ExperimentManager.default_vec_env_cls is zoo.native_vec_env
     manager = ExperimentManager.__new__(ExperimentManager)
     assert manager.default_vec_env_cls is zoo.native_vec_env
+
+
+def test_install_sets_the_ppo_sampler_and_wraps_the_objective_once() -> None:
+    """-optimize looks the sampler up in HYPERPARAMS_SAMPLER; the objective that tells it the id
+    is wrapped once however often the module installs itself."""
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+    zoo.install()
+    zoo.install()
+    assert HYPERPARAMS_SAMPLER["ppo"] is zoo.sample_ppo_params
+    objective = ExperimentManager.objective
+    assert objective._kkgym_wrapped  # type: ignore[attr-defined]
+    assert not getattr(objective.__wrapped__, "_kkgym_wrapped", False)  # type: ignore[attr-defined]
