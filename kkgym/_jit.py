@@ -364,3 +364,17 @@ jit_parallel = njit(nogil=True, parallel=True, error_model="numpy")
 #: per call (~25 % of the batch step, contended between threads). ``_nrt`` is numba's own flag, not
 #: in its type stubs; a function compiled so that allocates fails to compile, so misuse cannot pass.
 jit_rows = njit(nogil=True, error_model="numpy", _nrt=False)
+
+
+def register_marker(py_cls: type, nb_type: type, to_type: Callable[[Any], Any]) -> None:
+    """Let instances of ``py_cls`` be passed to compiled functions as compile-time markers: each
+    value is typed ``to_type(value)`` (an instance of the numba type class ``nb_type``, keyed by
+    name so that the same marker has the same type, and the same cache entry, in every process),
+    carries no data (an opaque model, unboxed as a dummy) and selects code through ``overload``s
+    on its type. kkgym's tasks (kkgym.envs.tasks.dispatch) and integrators
+    (kkgym.envs.integrators) are such markers."""
+    from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
+
+    typeof_impl.register(py_cls)(lambda val, c: to_type(val))
+    register_model(nb_type)(models.OpaqueModel)
+    unbox(nb_type)(lambda typ, obj, c: NativeValue(c.context.get_dummy_value()))

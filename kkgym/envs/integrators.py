@@ -17,8 +17,9 @@ from __future__ import annotations
 from typing import Any
 
 from numba import types
-from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
+from numba.extending import overload
 
+from kkgym._jit import register_marker
 from kkgym.physics import kernel as K
 
 
@@ -57,17 +58,7 @@ class IntegratorType(types.Type):
         super().__init__(name=f"Integrator({kind}{', vector' if vector else ''})")
 
 
-@typeof_impl.register(Integrator)
-def _typeof_integrator(val: Integrator, c: Any) -> IntegratorType:
-    return IntegratorType(val.kind, val.vector)
-
-
-register_model(IntegratorType)(models.OpaqueModel)
-
-
-@unbox(IntegratorType)
-def _unbox_integrator(typ: IntegratorType, obj: Any, c: Any) -> NativeValue:
-    return NativeValue(c.context.get_dummy_value())
+register_marker(Integrator, IntegratorType, lambda val: IntegratorType(val.kind, val.vector))
 
 
 def integrate(it: Integrator, b: Any, rows: Any, start: int, cnt: int, h: float, nsub: int,

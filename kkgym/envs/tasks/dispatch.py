@@ -13,8 +13,9 @@ from __future__ import annotations
 from typing import Any
 
 from numba import types
-from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
+from numba.extending import overload
 
+from kkgym._jit import register_marker
 from kkgym.envs.tasks.base import TaskSpec
 
 
@@ -27,17 +28,7 @@ class TaskType(types.Type):
         super().__init__(name=f"Task({task_name}@{fingerprint})")
 
 
-@typeof_impl.register(TaskSpec)
-def _typeof_task(val: TaskSpec, c: Any) -> TaskType:
-    return TaskType(val.name, val.fingerprint)
-
-
-register_model(TaskType)(models.OpaqueModel)
-
-
-@unbox(TaskType)
-def _unbox_task(typ: TaskType, obj: Any, c: Any) -> NativeValue:
-    return NativeValue(c.context.get_dummy_value())
+register_marker(TaskSpec, TaskType, lambda val: TaskType(val.name, val.fingerprint))
 
 
 def _spec(typ: TaskType) -> TaskSpec:
