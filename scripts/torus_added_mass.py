@@ -39,18 +39,36 @@ from __future__ import annotations
 '''
 
 
+def _fmt(name: str, col: np.ndarray) -> str:
+    body = ",\n".join(f"    {float(v)!r}" for v in col)
+    return f"{name}: tuple[float, ...] = (\n{body},\n)\n"
+
+
+def table_text(eps: np.ndarray, k3: np.ndarray, k1: np.ndarray, j1: np.ndarray) -> str:
+    """The module's text: the node values, then the cubic splines in ln eps of their deviations
+    from strip theory that the model reads (scipy's ``CubicSpline(np.log(EPS), col - strip)``,
+    breakpoints LOG_EPS and coefficients SPLINE_*, written out so that kkgym.physics.ppoly
+    evaluates them without importing scipy)."""
+    from scipy.interpolate import CubicSpline
+
+    text = HEADER + _fmt("EPS", eps) + _fmt("K3", k3) + _fmt("K1", k1) + _fmt("J1", j1)
+    x = np.log(np.asarray(eps, dtype=float))
+    text += "\n#: The splines of (K3, K1, J1) minus strip theory's (1, 1/2, 1/2) in ln eps.\n"
+    text += _fmt("LOG_EPS", x)
+    for name, col, base in zip(("K3", "K1", "J1"), (k3, k1, j1), STRIP_THEORY, strict=True):
+        c = CubicSpline(x, np.asarray(col, dtype=float) - base).c
+        rows = "".join("    (\n" + "".join(f"        {float(v)!r},\n" for v in row) + "    ),\n"
+                       for row in c)
+        text += f"SPLINE_{name}: tuple[tuple[float, ...], ...] = (\n{rows})\n"
+    return text
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--check", action="store_true", help="print the midpoint interpolation error")
     args = ap.parse_args(argv)
     vals = np.array([torus_coefficients(float(e)) for e in NODES])
-
-    def fmt(name: str, col: np.ndarray) -> str:
-        body = ",\n".join(f"    {float(v)!r}" for v in col)
-        return f"{name}: tuple[float, ...] = (\n{body},\n)\n"
-
-    text = HEADER + fmt("EPS", NODES) + fmt("K3", vals[:, 0]) + fmt("K1", vals[:, 1]) \
-        + fmt("J1", vals[:, 2])
+    text = table_text(NODES, vals[:, 0], vals[:, 1], vals[:, 2])
     OUT.write_text(text)
     print(f"wrote {len(NODES)} nodes to {OUT}")
     for e in (0.01, 0.1, 0.2, 0.25, 1 / 3, 0.4286, 0.6, 0.9):

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
-from scipy.special import ellipe, ellipk
+
+from kkgym.physics import ppoly
 
 Array = NDArray[np.float64]
 
@@ -52,6 +52,8 @@ def ring_source(m: int, rho: Array, z: Array, rho_s: Array, z_s: Array) -> tuple
     """The azimuthal integral I_m = ∫ cos(m Δ) / |x - y(Δ)| dΔ over a ring source of radius rho_s at
     height z_s, seen from meridian points (rho, z), and its derivatives d/d rho, d/dz. The 3-D
     potential of the source density cos(m θ') is cos(m θ) I_m; m is 0 or 1. Arrays broadcast."""
+    from scipy.special import ellipe, ellipk  # here, not at import: scipy costs ~1 s to import
+
     a = rho * rho + rho_s * rho_s + (z - z_s) ** 2
     b = 2.0 * rho * rho_s
     c = a + b
@@ -193,30 +195,15 @@ def lamb_prolate_spheroid(a: float, b: float) -> tuple[float, float, float]:
     return ka, kt, kr
 
 
-#: eps range of the table: below EPS_TABLE[0] strip theory is within 1e-7 of the exact values.
-def _table() -> tuple[Array, tuple[CubicSpline, CubicSpline, CubicSpline]]:
-    from kkgym.physics import added_mass_table as T
-
-    eps = np.asarray(T.EPS)
-    x = np.log(eps)
-    splines = tuple(CubicSpline(x, np.asarray(col) - s) for col, s in
-                    zip((T.K3, T.K1, T.J1), STRIP_THEORY, strict=True))
-    return eps, splines  # type: ignore[return-value]
-
-
-_TABLE: tuple[Array, tuple[CubicSpline, CubicSpline, CubicSpline]] | None = None
-
-
 def potential_coefficients(eps: float) -> tuple[float, float, float]:
     """(k3, k1, j1) of the exact potential flow at d/D = eps, from the tabulated solutions
     (``kkgym/physics/added_mass_table.py``, made by ``scripts/torus_added_mass.py``): a cubic spline
     of the deviation from strip theory in ln eps, within 2e-6 of :func:`torus_coefficients` between
     nodes (tested), the node values exactly. Below the first node (1e-4) strip theory's values,
     within 1e-7. Raises ValueError outside (0, last node]."""
-    global _TABLE
-    if _TABLE is None:
-        _TABLE = _table()
-    nodes, splines = _TABLE
+    from kkgym.physics import added_mass_table as T
+
+    nodes = T.EPS
     e = float(eps)
     if not (math.isfinite(e) and 0.0 < e <= nodes[-1] * (1.0 + 1e-12)):
         raise ValueError(f"d/D must lie in (0, {float(nodes[-1])!r}] for the added-mass table, "
@@ -224,5 +211,6 @@ def potential_coefficients(eps: float) -> tuple[float, float, float]:
     if e < nodes[0]:
         return STRIP_THEORY
     x = math.log(min(e, float(nodes[-1])))
-    k3, k1, j1 = (float(s(x)) + base for s, base in zip(splines, STRIP_THEORY, strict=True))
+    k3, k1, j1 = (ppoly.evaluate(T.LOG_EPS, c, x) + base for c, base in
+                  zip((T.SPLINE_K3, T.SPLINE_K1, T.SPLINE_J1), STRIP_THEORY, strict=True))
     return k3, k1, j1

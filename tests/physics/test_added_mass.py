@@ -99,3 +99,36 @@ def test_params_read_the_chosen_added_mass() -> None:
     rocking = p.A11
     assert rocking == pytest.approx(p.added_mass_coefficients[2] * p.m_f * p.R**2, rel=1e-15)
     assert p.J3 == p.I3  # a body of revolution spinning about its axis moves no ideal fluid
+
+
+def test_table_module_is_what_the_script_writes() -> None:
+    """The written-out splines are scipy's CubicSpline of the committed node values: the module's
+    text is exactly what ``scripts/torus_added_mass.py`` writes from them."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "scripts" / "torus_added_mass.py"
+    spec = importlib.util.spec_from_file_location("torus_added_mass", path)
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    text = script.table_text(np.asarray(table.EPS), np.asarray(table.K3), np.asarray(table.K1),
+                             np.asarray(table.J1))
+    assert pathlib.Path(table.__file__).read_text() == text
+
+
+def test_table_read_without_scipy_is_scipys_spline_bit_for_bit() -> None:
+    """potential_coefficients evaluates the written-out splines (kkgym.physics.ppoly) exactly as
+    scipy's CubicSpline would: at random eps, next to every node and at the ends."""
+    from scipy.interpolate import CubicSpline
+
+    x = np.log(np.asarray(table.EPS))
+    splines = [CubicSpline(x, np.asarray(col) - s)
+               for col, s in zip((table.K3, table.K1, table.J1), am.STRIP_THEORY, strict=True)]
+    lo, hi = table.EPS[0], table.EPS[-1]
+    eps = list(np.exp(np.random.default_rng(1).uniform(math.log(lo), math.log(hi), 3000)))
+    eps += [lo, hi] + [float(np.nextafter(e, d)) for e in table.EPS[1:-1] for d in (0.0, 1.0)]
+    for e in eps:
+        t = math.log(float(e))
+        want = tuple(float(s(t)) + b for s, b in zip(splines, am.STRIP_THEORY, strict=True))
+        assert am.potential_coefficients(float(e)) == want, e

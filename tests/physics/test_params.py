@@ -46,6 +46,44 @@ def test_interpolation_is_monotone_and_bracketed_between_nodes() -> None:
         assert TABLE1[x1] < table.g_xy(math.sqrt(x0 * x1)) < TABLE1[x0]
 
 
+def test_written_out_pchip_is_scipys() -> None:
+    """table.py writes scipy's PCHIP interpolant out (so that importing kkgym needs no scipy): its
+    breakpoints and coefficients must be scipy's exactly, and its evaluation scipy's bit for bit,
+    at random points, at the midpoints and next to every node (both sides)."""
+    from scipy.interpolate import PchipInterpolator
+
+    ref = PchipInterpolator(np.log(np.asarray(table.GXY_X)), np.asarray(table.GXY_G),
+                            extrapolate=False)
+    assert np.array_equal(ref.x, np.asarray(table._LOG_X))
+    assert np.array_equal(ref.c, np.asarray(table._PCHIP_C))
+    lo, hi = table.GXY_RANGE
+    xs = list(np.exp(np.random.default_rng(0).uniform(math.log(lo), math.log(hi), 5000)))
+    for x0, x1 in itertools.pairwise(table.GXY_X):
+        xs += [math.sqrt(x0 * x1), np.nextafter(x0, np.inf), np.nextafter(x1, -np.inf)]
+    for x in xs:
+        x = float(x)
+        if x in TABLE1:
+            continue
+        assert table.g_xy(x) == float(ref(math.log(x))), x
+
+
+def test_import_kkgym_imports_no_scipy_subpackage() -> None:
+    """scipy.interpolate and scipy.special cost 1-2 s to import; ``import kkgym`` and ``gym.make``
+    must not pay it. numba itself imports the top-level ``scipy``, so the scipy modules loaded
+    must be exactly those that ``import numba`` loads."""
+    import subprocess
+    import sys
+
+    listing = "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n"
+    kk = ("import sys, gymnasium as gym, numpy as np, kkgym\n"
+          "env = gym.make('FallingTorus-v0')\n" + listing)
+    nb = "import sys, numba\n" + listing
+    out = [subprocess.run([sys.executable, "-c", c], check=True, capture_output=True,
+                          text=True).stdout for c in (kk, nb)]
+    assert "interpolate" not in out[0] and "special" not in out[0], out[0]
+    assert out[0] == out[1]
+
+
 @pytest.mark.parametrize("x", [1.0, 1.0099, 100.01, 1e3, math.nan, math.inf, -2.0])
 def test_out_of_table_raises(x: float) -> None:
     with pytest.raises(ValueError, match="D/d - 1"):
