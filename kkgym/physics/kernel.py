@@ -259,15 +259,35 @@ def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
     return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
 
 
-@_jit_inline
-def _rk4_k(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
-    """:func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k` (no ``fixed``: Kirchhoff
-    rows never take the vectorised block path, the only caller that promises FIXED memory)."""
-    k1 = _f_k(t, y, p, u0, u1, u2)
-    k2 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
-    k3 = _f_k(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2)
-    k4 = _f_k(t + h, _axpy(y, h, k3), p, u0, u1, u2)
-    return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
+def _rk4_of(f: Callable[..., Vec]) -> Callable[..., Vec]:
+    """:func:`_rk4`'s body for the right-hand side ``f(t, y, p, u0, u1, u2)`` (a compile-time
+    constant of the closure): the same IEEE operations in the same order as :func:`_rk4`."""
+
+    def rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
+        k1 = f(t, y, p, u0, u1, u2)
+        k2 = f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2)
+        k3 = f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2)
+        k4 = f(t + h, _axpy(y, h, k3), p, u0, u1, u2)
+        return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
+
+    return rk4
+
+
+#: :func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k` (no ``fixed``: Kirchhoff
+#: rows never take the vectorised block path, the only caller that promises FIXED memory).
+_rk4_k = _jit_inline(_rk4_of(_f_k))
+
+
+@_jit_rows
+def _f_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
+    """:func:`_f` as a function call."""
+    return _f(t, y, p, u0, u1, u2)
+
+
+#: :func:`_rk4` calling one compiled copy of :func:`_f` four times, for the envs' row integrator
+#: (:data:`_advance_row_paper`): inlining the right-hand side at the four stages made a first step
+#: compile ~4 s longer, for ~1 us of a single env's ~27 us step.
+_rk4_lean = _jit_rows(_rk4_of(_f_call))
 
 
 @_jit_inline
@@ -533,7 +553,7 @@ def _rk4_k_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h:
 # site, the step tried in every substep (the contact search keeps the call): ~10 % faster per
 # step, for long simulations, at ~8 s more CPU on the first call that compiles it. The same IEEE
 # operations in the same order either way, so the same numbers (tests/envs/test_integrators.py).
-_advance_row_paper = _jit_rows(_row_integrator(_rk4_call, _rk4_call, load_params,
+_advance_row_paper = _jit_rows(_row_integrator(_rk4_lean, _rk4_lean, load_params,
                                                _rate_coefficients))
 _advance_row_paper_inlined = _jit_rows(_row_integrator(_rk4, _rk4_call, load_params,
                                                        _rate_coefficients))
