@@ -111,7 +111,10 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         selected = {"by": "periodic evaluation success rate, then mean reward",
                     "eval_success_rate": rec["success_rate"], "eval_mean_reward": rec["mean_reward"],
                     "run_total_steps": int(status["num_timesteps"]),
-                    "run_wall_time_s": round(float(status["wall_time_s"]), 1)}
+                    "run_wall_time_s": round(float(status["wall_time_s"]), 1),
+                    # which models were candidates: the command must repeat it to select the same
+                    "eval_freq": int(args["args"]["eval_freq"]),
+                    "eval_episodes": int(args["args"]["eval_episodes"])}
     vn = f"{name}.vecnormalize.pkl" if vn_file.is_file() else None
     ctrl = SB3Controller.load(algo, model_file, vecnormalize=vn_file if vn else False)
     env_kwargs = args["resolved"].get("env_kwargs") or {}

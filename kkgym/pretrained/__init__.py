@@ -159,9 +159,21 @@ def train_command(entry: Mapping[str, Any]) -> str:
     rollout = int((entry.get("hyperparams") or {}).get("n_steps") or 1) * int(entry.get("n_envs") or 1)
     if total and abs(total - planned) >= rollout:
         cmd += f" --total-timesteps {total}"
+    # The best periodic evaluation depends on when and on how many episodes the run evaluated
+    # (recorded by agents.publish --best since 2026-12-17; train.py's defaults otherwise).
+    if sel.get("eval_freq") not in (None, _TRAIN_EVAL_FREQ):
+        cmd += f" --eval-freq {sel['eval_freq']}"
+    if sel.get("eval_episodes") not in (None, _TRAIN_EVAL_EPISODES):
+        cmd += f" --eval-episodes {sel['eval_episodes']}"
     if entry.get("env_kwargs"):
         cmd += f" --env-kwargs '{json.dumps(entry['env_kwargs'])}'"
     return cmd
+
+
+#: train.py's defaults of --eval-freq and --eval-episodes (tests/test_pretrained.py checks them
+#: against train.py's).
+_TRAIN_EVAL_FREQ = 100_000
+_TRAIN_EVAL_EPISODES = 32
 
 
 def publish_command(entry: Mapping[str, Any]) -> str:

@@ -109,6 +109,24 @@ def test_train_command_reproduces_the_run_length() -> None:
     assert "--total-timesteps" not in P.train_command(P.find("FallingTorus-v0").entry)
 
 
+
+def test_train_command_repeats_a_best_selections_evaluations() -> None:
+    """A policy published with --best was chosen among the run's periodic evaluations: its command
+    repeats their frequency and size where they were not train.py's defaults (which are checked
+    against train.py's own)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+    import train
+
+    assert (P._TRAIN_EVAL_FREQ, P._TRAIN_EVAL_EPISODES) == (train.Args().eval_freq,
+                                                             train.Args().eval_episodes)
+    entry = dict(P.find("FallingTorus-v0").entry)
+    entry["selected"] = {"run_total_steps": entry["training_steps"], "eval_freq": 50_000,
+                         "eval_episodes": 32}
+    cmd = P.train_command(entry)
+    assert cmd.endswith("--eval-freq 50000") and "--eval-episodes" not in cmd
+    entry["selected"] = {**entry["selected"], "eval_freq": 100_000, "eval_episodes": 16}
+    assert P.train_command(entry).endswith("--eval-episodes 16")
+
 def test_corrupt_manifest_is_a_value_error(tmp_path: Path) -> None:
     (tmp_path / "manifest.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"manifest.*corrupt"):
