@@ -18,7 +18,8 @@ a chaotic policy: it finds one and loses it within ~0.1-0.9M steps, so the publi
 best periodic evaluation of its run (``train.py`` keeps it, ``agents.publish --best``;
 docs/baselines.md, "Chaotic"). That policy earned the bonus with a decaying chirp that the
 whole-record verdict called chaotic; under the sustained verdict (issue 14) it earns it in no
-episode.
+episode, and PPO retrained on the sustained-verdict bonus learns not to tumble (0 % at every
+periodic evaluation of a 4M-step run: the policy shipped now).
 
 Success: the path's sustained verdict (kkgym.envs.tasks.regime) is ``chaotic``.
 """
