@@ -596,7 +596,8 @@ _WY0 = _WFAIL + 1  # state at the start of the substep, N_STATE rows
 _WT0 = _WY0 + N_STATE  # time at the start of the substep
 _WK = _WT0 + 1  # RK4 steps this substep
 _WHK = _WK + 1  # their length, h / k
-_WROWS = _WHK + 1
+_WKS = _WHK + 1  # the RK4 stages' slopes k1..k4 of the current step, 4 x N_STATE rows
+_WROWS = _WKS + 4 * N_STATE
 #: Floats of scratch space a block needs.
 WORKSPACE = _WROWS * LANES
 #: Fewer rows than this in a block are stepped by advance_row directly (a block costs LANES rows).
@@ -657,15 +658,38 @@ def _block_begin(ws: NDArray[np.float64], h: float, s: float) -> int:
 
 @_jit_inline
 def _block_step_impl(ws: NDArray[np.float64], m: float, s: float, land: bool, fixed: bool) -> None:
-    """RK4 step m of the current substep s, in every lane with k > m (the others are unchanged)."""
+    """RK4 step m of the current substep s, in every lane with k > m (the others are unchanged).
+
+    Stage-outer, lane-inner: each of the four stages evaluates the right-hand side in all lanes
+    and keeps its slope in the workspace (rows _WKS...), so the right-hand side is inlined once,
+    not four times (numba's inliner took 14 of the 19 s that compiling this step cost), and the
+    lane loop is still one that LLVM vectorises. The same operations as :func:`_rk4`, in the same
+    order: stage j starts from y + c_j h k_(j-1) at t + c_j h, c = (0, 1/2, 1/2, 1)."""
     W = LANES
+    for st in range(4):
+        for L in range(W):
+            y = _lane_state(ws, L)
+            t = ws[_WT * W + L]
+            hk = ws[_WHK * W + L]
+            u = _WU * W + L
+            if st == 0:
+                ys = y
+                ts = t
+            else:
+                c = hk if st == 3 else 0.5 * hk
+                ys = _axpy(y, c, _lane_state(ws, (_WKS + (st - 1) * N_STATE) * W + L))
+                ts = t + c
+            k = _f(ts, ys, _lane_p(ws, L), ws[u], ws[u + W], ws[u + 2 * W], fixed)
+            o = (_WKS + st * N_STATE) * W + L
+            for j in range(N_STATE):
+                ws[o + j * W] = k[j]
     for L in range(W):
         y = _lane_state(ws, L)
-        p = _lane_p(ws, L)
         t = ws[_WT * W + L]
         hk = ws[_WHK * W + L]
-        u = _WU * W + L
-        wn = _rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk, fixed)
+        o = _WKS * W + L
+        wn = _rk4_combine(y, hk / 6.0, _lane_state(ws, o), _lane_state(ws, o + N_STATE * W),
+                          _lane_state(ws, o + 2 * N_STATE * W), _lane_state(ws, o + 3 * N_STATE * W))
         x = _step_x(wn, _lane_rc(ws, L), hk)
         on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
         # Below R + r contact is possible: the lane stays only while its exact clearance is
