@@ -279,9 +279,10 @@ class _LockedIndex(caching.IndexDataCacheFile):
 _WARNED: set[str] = set()
 #: Printed once per process, at the first compile: a first step that compiles for half a minute or
 #: more must not look hung. The times are benchmarks/cold_start.py's on 2 otherwise idle cores
-#: (30 s for make + reset + step of one env, 66 s for a vector env of 1024, measured 2026-12-17).
+#: (18-30 s for make + reset + step of one env, 45-65 s for a vector env of 1024, measured
+#: 2026-12-17 at different hours).
 COMPILE_MESSAGE = ("kkgym: compiling its numba code for this machine, once per version of its "
-                   "source (about 30 s for one env, over 1 min for 1024, on 2 cores; later runs load "
+                   "source (20-30 s for one env, up to a minute for 1024, on 2 cores; later runs load "
                    "it in seconds) into {folder} "
                    "(`kkgym cache` shows it, `kkgym cache --clear` clears it)")
 _ANNOUNCED = False

@@ -117,8 +117,9 @@ def test_train_command_repeats_a_best_selections_evaluations() -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
     import train
 
-    assert (P._TRAIN_EVAL_FREQ, P._TRAIN_EVAL_EPISODES) == (train.Args().eval_freq,
-                                                             train.Args().eval_episodes)
+    defaults = train.Args()
+    assert (defaults.eval_freq, defaults.eval_episodes) == (P._TRAIN_EVAL_FREQ,
+                                                            P._TRAIN_EVAL_EPISODES)
     entry = dict(P.find("FallingTorus-v0").entry)
     entry["selected"] = {"run_total_steps": entry["training_steps"], "eval_freq": 50_000,
                          "eval_episodes": 32}
