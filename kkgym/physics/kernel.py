@@ -537,7 +537,8 @@ def _row_integrator(hot: Callable[..., Vec], step: Callable[..., Vec], load: Cal
 def _rk4_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
     """:func:`_rk4` as a function call: the row integrator's three uses share one compiled copy
     (inlined at each, the scalar path took twice as long to compile, ~16 s more of a first step's
-    CPU, and ran no faster; the block path keeps it inlined, where the lanes are vectorised)."""
+    CPU, and ran no faster; the block path inlines the right-hand side once per RK4 stage in its
+    lane loop, :func:`_block_step_impl`, where the lanes are vectorised)."""
     return _rk4(t, y, p, u0, u1, u2, h)
 
 
@@ -548,7 +549,8 @@ def _rk4_k_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h:
 
 
 # Two builds of the paper model's row integrator. The envs' (kkgym.envs.integrators) calls the RK4
-# step everywhere: their first step compiles in about half the CPU time. The kernel's own API
+# step everywhere, and that step calls one compiled right-hand side (_rk4_lean): their first step
+# compiles in about half the CPU time. The kernel's own API
 # (advance_row, hence advance, advance_parallel and the general integrators) inlines it at the hot
 # site, the step tried in every substep (the contact search keeps the call): ~10 % faster per
 # step, for long simulations, at ~8 s more CPU on the first call that compiles it. The same IEEE
