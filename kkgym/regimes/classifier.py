@@ -633,7 +633,10 @@ def features(traj: Trajectory) -> RegimeFeatures:
     rho = resid_pos[:, 0] + 1j * resid_pos[:, 1]
     spec_pos = sfft.fft(rho * np.hanning(n))
     power_pos = spec_pos.real**2 + spec_pos.imag**2
-    oscillation_frequency = float(absf @ power_pos / power_pos.sum())
+    total_pos = float(power_pos.sum())
+    # A path with no lateral displacement at all (an exactly straight fall) has no swing frequency:
+    # NaN, as for a record too short to judge, said without numpy's 0/0 RuntimeWarning.
+    oscillation_frequency = float(absf @ power_pos / total_pos) if total_pos > 0.0 else _NAN
     cycles = oscillation_frequency * duration
     broadband_fraction = max(0.0, 1.0 - _peak_power_fraction(power))
 

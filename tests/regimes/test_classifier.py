@@ -181,6 +181,20 @@ def test_straight_line_is_vertical(drift: tuple[float, float]) -> None:
     assert res.regime is Regime.VERTICAL, res.reason
 
 
+
+def test_no_lateral_displacement_has_no_swing_frequency_and_no_warning() -> None:
+    """A record whose horizontal position never moves (velocity jitter only) has no swing
+    frequency: NaN, not numpy's 0/0 with a RuntimeWarning (seen in the env fuzz tests)."""
+    import warnings
+
+    t = np.arange(0.0, 20.0, DT)
+    jitter = 1e-4 * np.random.default_rng(0).standard_normal((t.size, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = classify(_path(t, np.zeros((t.size, 2)), jitter))
+    assert math.isnan(res.features.oscillation_frequency)
+    assert res.regime is not Regime.ZIGZAG and res.regime is not Regime.CHAOTIC, res.reason
+
 def test_upside_down_vertical_fall_is_not_tumbling() -> None:
     t = np.arange(0.0, 20.0, DT)
     q = np.tile([0.0, 1.0, 0.0, 0.0], (t.size, 1))  # e3 points down: same torus, turned over
