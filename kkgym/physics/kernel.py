@@ -248,20 +248,11 @@ def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.
         _store(_f(t, _load(y), p, u[0], u[1], u[2]), out)
 
 
-@_jit_inline
-def _rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float,
-         fixed: bool = False) -> Vec:
-    """One classical RK4 step of size h from (t, y) (``fixed``: see :func:`_f`)."""
-    k1 = _f(t, y, p, u0, u1, u2, fixed)
-    k2 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k1), p, u0, u1, u2, fixed)
-    k3 = _f(t + 0.5 * h, _axpy(y, 0.5 * h, k2), p, u0, u1, u2, fixed)
-    k4 = _f(t + h, _axpy(y, h, k3), p, u0, u1, u2, fixed)
-    return _rk4_combine(y, h / 6.0, k1, k2, k3, k4)
-
-
 def _rk4_of(f: Callable[..., Vec]) -> Callable[..., Vec]:
-    """:func:`_rk4`'s body for the right-hand side ``f(t, y, p, u0, u1, u2)`` (a compile-time
-    constant of the closure): the same IEEE operations in the same order as :func:`_rk4`."""
+    """One classical RK4 step of size h from (t, y) for the right-hand side ``f(t, y, p, u0, u1,
+    u2)`` (a compile-time constant of the closure): every row-path RK4 step of the kernel is this
+    body, and the block path (:func:`_block_step_impl`) performs the same IEEE operations in the
+    same order stage by stage, so all give the same numbers."""
 
     def rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
         k1 = f(t, y, p, u0, u1, u2)
@@ -273,6 +264,8 @@ def _rk4_of(f: Callable[..., Vec]) -> Callable[..., Vec]:
     return rk4
 
 
+#: One RK4 step of the paper model (:func:`_f`, memory read per row), inlined where it is used.
+_rk4 = _jit_inline(_rk4_of(_f))
 #: :func:`_rk4` of the Kirchhoff model's right-hand side :func:`_f_k` (no ``fixed``: Kirchhoff
 #: rows never take the vectorised block path, the only caller that promises FIXED memory).
 _rk4_k = _jit_inline(_rk4_of(_f_k))

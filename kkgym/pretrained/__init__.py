@@ -170,7 +170,7 @@ def train_command(entry: Mapping[str, Any]) -> str:
     return cmd
 
 
-#: train.py's defaults of --eval-freq and --eval-episodes (tests/test_pretrained.py checks them
+#: train.py's defaults of --eval-freq and --eval-episodes (tests/agents/test_pretrained_loader.py checks them
 #: against train.py's).
 _TRAIN_EVAL_FREQ = 100_000
 _TRAIN_EVAL_EPISODES = 32
