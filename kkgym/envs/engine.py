@@ -151,7 +151,7 @@ class Engine:
             diag=np.zeros((n, N_DIAG)),
             steps=np.zeros(n, dtype=np.int64),
             weights=self.weights.step_vector(),
-            ws=np.zeros(((n + K.LANES - 1) // K.LANES, K.WORKSPACE)),
+            ws=K.new_workspace((n + K.LANES - 1) // K.LANES),
         )
         self.starts = Starts(
             rows=np.zeros(n, dtype=np.int64),
@@ -439,6 +439,12 @@ class Engine:
         state["_state_owner"] = [None] * self.n
         state["starts"] = self.starts._replace(states=np.zeros_like(self.starts.states))
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        # Scratch within a step only: a copy gets a new one on a cache line (pickle does not keep
+        # the alignment of an array's data).
+        self.batch = self.batch._replace(ws=K.new_workspace(self.batch.ws.shape[0]))
 
 
 def raise_nonfinite(actions: Any) -> None:

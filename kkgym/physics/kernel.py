@@ -939,6 +939,28 @@ def new_buffer(n: int) -> NDArray[np.float64]:
     return np.zeros((n, B_WIDTH), dtype=np.float64)
 
 
+#: Bytes of a cache line: where :func:`new_workspace` starts each block's scratch.
+CACHE_LINE = 64
+
+
+def new_workspace(blocks: int) -> NDArray[np.float64]:
+    """Zeroed scratch for ``blocks`` blocks, (blocks, WORKSPACE) float64, each row starting on a
+    cache line (:data:`CACHE_LINE` bytes).
+
+    The block path's lane loops read and write LANES consecutive floats (one 64-byte line) per
+    variable; NumPy starts a large array 16 bytes past a line, which splits every one of those
+    accesses over two lines (the 1024-row block path, measured in-process and interleaved: 3-10 %
+    slower). numba's own arrays (:func:`advance_rows`) are 32-byte aligned, which measured as fast
+    as 64.
+    """
+    if not isinstance(blocks, (int, np.integer)) or blocks < 0:
+        raise ValueError(f"blocks must be an integer >= 0, got {blocks!r}")
+    n = int(blocks) * WORKSPACE
+    flat = np.zeros(n + CACHE_LINE // 8)
+    start = (-flat.ctypes.data % CACHE_LINE) // 8
+    return flat[start:start + n].reshape(int(blocks), WORKSPACE)
+
+
 def fast_advance() -> Callable[[NDArray[np.float64], float, int, bool], None]:
     """:func:`advance` without numba's type dispatch and without releasing the GIL (together about
     0.5 us of a call's overhead), for calls on a single state. Arguments must be exactly

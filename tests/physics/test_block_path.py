@@ -130,3 +130,20 @@ def test_lanes_in_contact_range_stay_on_the_block_path_until_they_touch() -> Non
     assert np.all(fail[1:] == 8) and np.all(b[1:, K.B_STATUS] == K.FLYING)
     K.advance_scalar(ref, 1.0 / 120, 8, True)
     np.testing.assert_array_equal(b, ref)
+
+
+@pytest.mark.parametrize("blocks", [0, 1, 3, 128])
+def test_new_workspace_rows_start_on_cache_lines(blocks: int) -> None:
+    """Every block's scratch starts on a cache line, zeroed, of the kernel's size, whatever
+    address NumPy gives the allocation (several allocations, so several offsets)."""
+    for _ in range(8):
+        ws = K.new_workspace(blocks)
+        assert ws.shape == (blocks, K.WORKSPACE) and ws.dtype == np.float64
+        assert ws.flags.c_contiguous and not ws.any()
+        assert all(ws[c].ctypes.data % K.CACHE_LINE == 0 for c in range(blocks))
+
+
+@pytest.mark.parametrize("blocks", [-1, 2.0, "3", None])
+def test_new_workspace_refuses_a_bad_count(blocks: object) -> None:
+    with pytest.raises(ValueError, match=r"blocks must be an integer >= 0, got"):
+        K.new_workspace(blocks)  # type: ignore[arg-type]
