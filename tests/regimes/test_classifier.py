@@ -181,7 +181,6 @@ def test_straight_line_is_vertical(drift: tuple[float, float]) -> None:
     assert res.regime is Regime.VERTICAL, res.reason
 
 
-
 def test_no_lateral_displacement_has_no_swing_frequency_and_no_warning() -> None:
     """A record whose horizontal position never moves (velocity jitter only) has no swing
     frequency: NaN, not numpy's 0/0 with a RuntimeWarning (seen in the env fuzz tests)."""
@@ -194,6 +193,7 @@ def test_no_lateral_displacement_has_no_swing_frequency_and_no_warning() -> None
         res = classify(_path(t, np.zeros((t.size, 2)), jitter))
     assert math.isnan(res.features.oscillation_frequency)
     assert res.regime is not Regime.ZIGZAG and res.regime is not Regime.CHAOTIC, res.reason
+
 
 def test_upside_down_vertical_fall_is_not_tumbling() -> None:
     t = np.arange(0.0, 20.0, DT)
