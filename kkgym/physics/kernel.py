@@ -74,20 +74,28 @@ _jit_rows = jit_rows
 
 # The state travels through the hot loop as a 13-tuple of floats: it stays in registers, and the
 # compiler needs no aliasing analysis (array-based stages were 2x slower here).
+#
+# Which functions are inlined where. The small helpers (_load, _axpy, _lane_state, _step_x, ...) are
+# _jit_rows functions: numba compiles each once and LLVM inlines it into every caller when it links
+# them (no call is left in the block path's machine code, which is the same as when numba inlined
+# them). Inlined by numba instead (_jit_inline), each call site was typed and lowered again: the
+# block step compiled in about twice the time (7.0 against 3.1 s by numba's pass timings). Only the
+# right-hand sides and the RK4 steps made of them are _jit_inline: the block path's lane loop must
+# hold their whole body for LLVM to vectorise it, and LLVM would not inline a body that large.
 
 
-@_jit_inline
+@_jit_rows
 def _load(y: NDArray[np.float64]) -> Vec:
     return (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12])
 
 
-@_jit_inline
+@_jit_rows
 def _store(v: Vec, y: NDArray[np.float64]) -> None:
     for j in range(N_STATE):
         y[j] = v[j]
 
 
-@_jit_inline
+@_jit_rows
 def _axpy(y: Vec, a: float, k: Vec) -> Vec:
     """y + a k, elementwise."""
     return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4],
@@ -95,7 +103,7 @@ def _axpy(y: Vec, a: float, k: Vec) -> Vec:
             y[10] + a * k[10], y[11] + a * k[11], y[12] + a * k[12])
 
 
-@_jit_inline
+@_jit_rows
 def _rk4_combine(y: Vec, h6: float, k1: Vec, k2: Vec, k3: Vec, k4: Vec) -> Vec:
     """y + h/6 (k1 + 2 k2 + 2 k3 + k4), with the quaternion renormalised."""
     z0 = y[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
@@ -251,8 +259,8 @@ def rhs(t: float, y: NDArray[np.float64], p: NDArray[np.float64], u: NDArray[np.
 def _rk4_of(f: Callable[..., Vec]) -> Callable[..., Vec]:
     """One classical RK4 step of size h from (t, y) for the right-hand side ``f(t, y, p, u0, u1,
     u2)`` (a compile-time constant of the closure): every row-path RK4 step of the kernel is this
-    body, and the block path (:func:`_block_step_impl`) performs the same IEEE operations in the
-    same order stage by stage, so all give the same numbers."""
+    body (the block path's too, :func:`_block_step_of`, with the lanes vectorised), so all give the
+    same numbers."""
 
     def rk4(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
         k1 = f(t, y, p, u0, u1, u2)
@@ -283,7 +291,7 @@ def _f_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec
 _rk4_lean = _jit_rows(_rk4_of(_f_call))
 
 
-@_jit_inline
+@_jit_rows
 def _clearance(y: Vec, p: Params) -> float:
     c = axis_cosine(y[6], y[7], y[8], y[9])
     s2 = 1.0 - c * c
@@ -297,7 +305,7 @@ def clearance(y: NDArray[np.float64], p: NDArray[np.float64]) -> float:
     return _clearance(_load(y), p)
 
 
-@_jit_inline
+@_jit_rows
 def _rate_coefficients(p: ParamVec) -> tuple[float, float, float, float]:
     """Constants of :func:`_subdivision`'s rate bound, hoisted out of the substep loop: the rotation
     factor, then the decay rates, scaled by STEP_ANGLE / STEP_DECAY so that one bound serves both."""
@@ -307,7 +315,7 @@ def _rate_coefficients(p: ParamVec) -> tuple[float, float, float, float]:
             2.0 * p[_DAX] / mmin * d, 4.0 * p[_DIP] / mmin * d)
 
 
-@_jit_inline
+@_jit_rows
 def _rate_coefficients_k(p: ParamVec) -> tuple[float, float, float, float]:
     """:func:`_rate_coefficients` of the Kirchhoff model, in the same form (rate = rc0 |Omega|_1 +
     rc1 + rc2 |v3| + rc3 (|v1| + |v2|)), the memory term left out (it only slows the rates):
@@ -328,7 +336,7 @@ def _rate_coefficients_k(p: ParamVec) -> tuple[float, float, float, float]:
     return (rw, rd, ru + p[_ROTU] * ij1 * d, ru)
 
 
-@_jit_inline
+@_jit_rows
 def _step_x(y: Vec, rc: tuple[float, float, float, float], h: float) -> float:
     """The rate bound of :func:`_subdivision` times h / STEP_ANGLE: one RK4 step of h is enough
     exactly when this is <= 1 (NaN when the state is not finite)."""
@@ -337,7 +345,7 @@ def _step_x(y: Vec, rc: tuple[float, float, float, float], h: float) -> float:
     return rate * h * (1.0 / STEP_ANGLE)
 
 
-@_jit_inline
+@_jit_rows
 def _subdivision(y: Vec, rc: tuple[float, float, float, float], h: float) -> int:
     """How many RK4 steps one substep h needs so that the rotation per step stays below STEP_ANGLE
     and the decay below STEP_DECAY (their fractions of the limit added).
@@ -356,7 +364,7 @@ def _subdivision(y: Vec, rc: tuple[float, float, float, float], h: float) -> int
     return math.ceil(x)
 
 
-@_jit_inline
+@_jit_rows
 def _finite(y: Vec) -> bool:
     # inf * 0 and nan * 0 are nan, finite * 0 is 0; a tree of sums keeps the dependency chain short.
     a = (y[0] * 0.0 + y[1] * 0.0) + (y[2] * 0.0 + y[3] * 0.0)
@@ -386,13 +394,13 @@ if N_PAPER_PARAMS != 17 or N_PARAMS != 32:  # load_params and load_params_all sp
                       f"{N_PAPER_PARAMS} ({N_PARAMS})")
 
 
-@_jit_inline
+@_jit_rows
 def _load_row(b: NDArray[np.float64], i: int) -> Vec:
     return (b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5], b[i, 6], b[i, 7], b[i, 8],
             b[i, 9], b[i, 10], b[i, 11], b[i, 12])
 
 
-@_jit_inline
+@_jit_rows
 def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
     """Row i's packed parameters as a tuple: the hot loop reads no array, and creates no view
     (views touch a shared reference count, which threads then fight over)."""
@@ -402,7 +410,7 @@ def load_params(b: NDArray[np.float64], i: int) -> ParamVec:
             b[i, o + 13], b[i, o + 14], b[i, o + 15], b[i, o + 16])
 
 
-@_jit_inline
+@_jit_rows
 def load_params_all(b: NDArray[np.float64], i: int) -> ParamVec:
     """Row i's packed parameters, the Kirchhoff model's included (a tuple, as load_params)."""
     o = B_P
@@ -530,8 +538,8 @@ def _row_integrator(hot: Callable[..., Vec], step: Callable[..., Vec], load: Cal
 def _rk4_call(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float, h: float) -> Vec:
     """:func:`_rk4` as a function call: the row integrator's three uses share one compiled copy
     (inlined at each, the scalar path took twice as long to compile, ~16 s more of a first step's
-    CPU, and ran no faster; the block path inlines the right-hand side once per RK4 stage in its
-    lane loop, :func:`_block_step_impl`, where the lanes are vectorised)."""
+    CPU, and ran no faster; the block path inlines the whole RK4 step in its lane loop,
+    :func:`_block_step_of`, where the lanes are vectorised)."""
     return _rk4(t, y, p, u0, u1, u2, h)
 
 
@@ -591,15 +599,14 @@ _WY0 = _WFAIL + 1  # state at the start of the substep, N_STATE rows
 _WT0 = _WY0 + N_STATE  # time at the start of the substep
 _WK = _WT0 + 1  # RK4 steps this substep
 _WHK = _WK + 1  # their length, h / k
-_WKS = _WHK + 1  # the RK4 stages' slopes k1..k4 of the current step, 4 x N_STATE rows
-_WROWS = _WKS + 4 * N_STATE
+_WROWS = _WHK + 1
 #: Floats of scratch space a block needs.
 WORKSPACE = _WROWS * LANES
 #: Fewer rows than this in a block are stepped by advance_row directly (a block costs LANES rows).
 MIN_BLOCK_ROWS = 4
 
 
-@_jit_inline
+@_jit_rows
 def _lane_state(ws: NDArray[np.float64], o: int) -> Vec:
     W = LANES
     return (ws[o], ws[o + W], ws[o + 2 * W], ws[o + 3 * W], ws[o + 4 * W], ws[o + 5 * W],
@@ -607,7 +614,7 @@ def _lane_state(ws: NDArray[np.float64], o: int) -> Vec:
             ws[o + 11 * W], ws[o + 12 * W])
 
 
-@_jit_inline
+@_jit_rows
 def _lane_p(ws: NDArray[np.float64], L: int) -> Params:
     W = LANES
     o = _WP * W + L
@@ -617,7 +624,7 @@ def _lane_p(ws: NDArray[np.float64], L: int) -> Params:
             ws[o + 16 * W])
 
 
-@_jit_inline
+@_jit_rows
 def _lane_rc(ws: NDArray[np.float64], L: int) -> tuple[float, float, float, float]:
     W = LANES
     r = _WRC * W + L
@@ -652,65 +659,58 @@ def _block_begin(ws: NDArray[np.float64], h: float, s: float) -> int:
 
 
 @_jit_inline
-def _block_step_impl(ws: NDArray[np.float64], m: float, s: float, land: bool, fixed: bool) -> None:
-    """RK4 step m of the current substep s, in every lane with k > m (the others are unchanged).
+def _f_fixed(t: float, y: Vec, p: Params, u0: float, u1: float, u2: float) -> Vec:
+    """:func:`_f` with ``fixed``: for blocks whose lanes all have FIXED memory."""
+    return _f(t, y, p, u0, u1, u2, True)
 
-    Stage-outer, lane-inner: each of the four stages evaluates the right-hand side in all lanes
-    and keeps its slope in the workspace (rows _WKS...), so the right-hand side is inlined once,
-    not four times (numba's inliner took 14 of the 19 s that compiling this step cost), and the
-    lane loop is still one that LLVM vectorises. The same operations as :func:`_rk4`, in the same
-    order: stage j starts from y + c_j h k_(j-1) at t + c_j h, c = (0, 1/2, 1/2, 1)."""
-    W = LANES
-    for st in range(4):
+
+#: :func:`_rk4` of :func:`_f_fixed`, for :func:`_block_step_fixed`.
+_rk4_fixed = _jit_inline(_rk4_of(_f_fixed))
+
+
+def _block_step_of(rk4: Callable[..., Vec]) -> Callable[..., None]:
+    """``step(ws, m, s, land)``: RK4 step m of the current substep s in every lane with k > m (the
+    others are unchanged), the RK4 step ``rk4`` (a compile-time constant of the closure).
+
+    Lane-outer: the whole RK4 step of a lane is one iteration of the lane loop, which LLVM
+    vectorises, with the state and the slopes in registers. Running it stage-outer instead (one
+    copy of the right-hand side, the slopes kept in the workspace) compiled ~2 s faster but cost
+    +4.8 % of the 1024-env step's instructions (``benchmarks/instructions.py``); the helpers the
+    loop calls (:func:`_lane_state`, :func:`_axpy`, ...) are compiled once and inlined by LLVM,
+    which paid for most of that (docs/robustness.md, "The compile cache")."""
+
+    def step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
+        W = LANES
         for L in range(W):
             y = _lane_state(ws, L)
+            p = _lane_p(ws, L)
             t = ws[_WT * W + L]
             hk = ws[_WHK * W + L]
             u = _WU * W + L
-            if st == 0:
-                ys = y
-                ts = t
-            else:
-                c = hk if st == 3 else 0.5 * hk
-                ys = _axpy(y, c, _lane_state(ws, (_WKS + (st - 1) * N_STATE) * W + L))
-                ts = t + c
-            k = _f(ts, ys, _lane_p(ws, L), ws[u], ws[u + W], ws[u + 2 * W], fixed)
-            o = (_WKS + st * N_STATE) * W + L
+            wn = rk4(t, y, p, ws[u], ws[u + W], ws[u + 2 * W], hk)
+            x = _step_x(wn, _lane_rc(ws, L), hk)
+            on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
+            # Below R + r contact is possible: the lane stays only while its exact clearance is
+            # positive (where advance_row would go on too); at contact the scalar path redoes the
+            # substep and locates it.
+            good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L]
+                                     and _clearance(wn, p) <= 0.0)
+            keep = on and good
+            fail = on and not good
             for j in range(N_STATE):
-                ws[o + j * W] = k[j]
-    for L in range(W):
-        y = _lane_state(ws, L)
-        t = ws[_WT * W + L]
-        hk = ws[_WHK * W + L]
-        o = _WKS * W + L
-        wn = _rk4_combine(y, hk / 6.0, _lane_state(ws, o), _lane_state(ws, o + N_STATE * W),
-                          _lane_state(ws, o + 2 * N_STATE * W), _lane_state(ws, o + 3 * N_STATE * W))
-        x = _step_x(wn, _lane_rc(ws, L), hk)
-        on = ws[_WACT * W + L] > 0.0 and m < ws[_WK * W + L]
-        # Below R + r contact is possible: the lane stays only while its exact clearance is
-        # positive (where advance_row would go on too); at contact the scalar path redoes the
-        # substep and locates it.
-        good = x <= 1.0 and not (land and wn[12] <= ws[_WNEAR * W + L]
-                                 and _clearance(wn, _lane_p(ws, L)) <= 0.0)
-        keep = on and good
-        fail = on and not good
-        for j in range(N_STATE):
-            ws[j * W + L] = wn[j] if keep else (ws[(_WY0 + j) * W + L] if fail else y[j])
-        ws[_WT * W + L] = t + hk if keep else (ws[_WT0 * W + L] if fail else t)
-        ws[_WACT * W + L] = 0.0 if fail else ws[_WACT * W + L]
-        f = _WFAIL * W + L
-        ws[f] = s if fail else ws[f]
+                ws[j * W + L] = wn[j] if keep else (ws[(_WY0 + j) * W + L] if fail else y[j])
+            ws[_WT * W + L] = t + hk if keep else (ws[_WT0 * W + L] if fail else t)
+            ws[_WACT * W + L] = 0.0 if fail else ws[_WACT * W + L]
+            f = _WFAIL * W + L
+            ws[f] = s if fail else ws[f]
+
+    return step
 
 
-@_jit_rows
-def _block_step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
-    _block_step_impl(ws, m, s, land, False)
-
-
-@_jit_rows
-def _block_step_fixed(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
-    """_block_step for a block whose lanes all have FIXED memory."""
-    _block_step_impl(ws, m, s, land, True)
+#: The block step for blocks with an ELAPSED-memory lane (the added-mass factor per lane and stage).
+_block_step = _jit_rows(_block_step_of(_rk4))
+#: ... for blocks whose lanes all have FIXED memory (the default torus).
+_block_step_fixed = _jit_rows(_block_step_of(_rk4_fixed))
 
 
 def _block_integrator(row: Callable[..., None], any_memory: bool,
