@@ -356,6 +356,11 @@ def njit(**options: Any) -> Callable[[F], F]:
 #: a branch to raise ZeroDivisionError in every division (which also stops LLVM vectorising).
 jit = njit(nogil=True, error_model="numpy")
 #: Inlined into the caller at numba-IR level (no call, and without NRT no reference counting).
+#: numba types and lowers a copy at every call site, which a first compile pays for: a small helper
+#: is better a :data:`jit_rows` function, which LLVM inlines when it links it in (the kernel's
+#: helpers, kkgym.physics.kernel); keep this for bodies a vectorised loop must hold whole and for
+#: per-row code that takes the batch's records (measured: +20 % instructions per vector step when
+#: the envs' row functions were calls).
 jit_inline = njit(nogil=True, error_model="numpy", inline="always")
 #: For every function that has a ``prange`` loop **and for every function that calls such a
 #: function** (rule 1 of the module docstring).
