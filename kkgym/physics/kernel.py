@@ -673,11 +673,13 @@ def _block_step_of(rk4: Callable[..., Vec]) -> Callable[..., None]:
     others are unchanged), the RK4 step ``rk4`` (a compile-time constant of the closure).
 
     Lane-outer: the whole RK4 step of a lane is one iteration of the lane loop, which LLVM
-    vectorises, with the state and the slopes in registers. Running it stage-outer instead (one
-    copy of the right-hand side, the slopes kept in the workspace) compiled ~2 s faster but cost
-    +4.8 % of the 1024-env step's instructions (``benchmarks/instructions.py``); the helpers the
-    loop calls (:func:`_lane_state`, :func:`_axpy`, ...) are compiled once and inlined by LLVM,
-    which paid for most of that (docs/robustness.md, "The compile cache")."""
+    vectorises, with the state and the slopes in registers. Stage-outer instead (one copy of the
+    right-hand side, the slopes kept in the workspace) compiles ~2 s faster (3.1 against 5.3 s by
+    numba's pass timings) but cost +4.8 % of the 1024-env step's instructions
+    (``benchmarks/instructions.py``). With the loop's helpers (:func:`_lane_state`, :func:`_axpy`,
+    ...) compiled once and inlined by LLVM (the note above :func:`_load`), this step compiles
+    faster than the stage-outer one did with helpers inlined by numba (7.0 s; docs/robustness.md,
+    "The compile cache")."""
 
     def step(ws: NDArray[np.float64], m: float, s: float, land: bool) -> None:
         W = LANES
