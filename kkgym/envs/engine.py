@@ -438,12 +438,13 @@ class Engine:
         # Addresses are not valid in another process or copy; entry points do not pickle.
         state["_state_owner"] = [None] * self.n
         state["starts"] = self.starts._replace(states=np.zeros_like(self.starts.states))
+        # The step's scratch holds nothing between steps: only its block count travels.
+        state["batch"] = self.batch._replace(ws=self.batch.ws[:, :0])
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        # Scratch within a step only: a copy gets a new one on a cache line (pickle does not keep
-        # the alignment of an array's data).
+        # A copy gets new scratch, on a cache line (pickle does not keep an array's alignment).
         self.batch = self.batch._replace(ws=K.new_workspace(self.batch.ws.shape[0]))
 
 
