@@ -8,8 +8,10 @@ again in a fresh process on the cache the cold run left (warm):
 - ``single``: ``import kkgym``, ``gym.make("FallingTorus-v0")``, ``reset(seed=0)``, one ``step``;
 - ``vector``: the same with ``gym.make_vec("FallingTorus-v0", num_envs=1024)``.
 
-Printed: wall-clock seconds and the CPU seconds of the process (user + system), per repeat. The
-machine's load shows in the wall figures; CPU seconds are the steadier measure of compile work.
+Printed: wall-clock seconds and the CPU seconds (user + system) of the process and of the second
+process that compiles the integrator meanwhile on a cold cache (kkgym._jit.compile_ahead), per
+repeat. The machine's load shows in the wall figures; CPU seconds are the steadier measure of
+compile work.
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ _PROLOGUE = (
 )
 _EPILOGUE = (
     "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
-    "print('RESULT', time.perf_counter() - t0, ru.ru_utime + ru.ru_stime)\n"
+    "rc = resource.getrusage(resource.RUSAGE_CHILDREN)\n"  # the compile ahead's second process
+    "print('RESULT', time.perf_counter() - t0, ru.ru_utime + ru.ru_stime + rc.ru_utime + rc.ru_stime)\n"
 )
 
 

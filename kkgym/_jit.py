@@ -2,9 +2,9 @@
 
 Every compiled function of kkgym is made by one of the decorators here (:data:`jit`,
 :data:`jit_inline`, :data:`jit_rows`, :data:`jit_parallel`, or :func:`njit` for other options), and
-each is cached on disk by :class:`_Cache`, not by numba's ``cache=True``. numba's own cache has four
-behaviours that each broke, or could break, a later run (``docs/robustness.md``, "The compile
-cache"):
+each is cached on disk by :class:`_Cache`, not by numba's ``cache=True``. numba's own cache has five
+behaviours that each broke, or could break, or slowed a later run (``docs/robustness.md``, "The
+compile cache"):
 
 1. **A caller loses the parallel reload hook** (numba issues 8578, 4807). A ``parallel=True``
    function's cache entry carries a hook that starts numba's threading layer when the entry is
@@ -30,6 +30,19 @@ cache"):
    falling back to a private temporary folder and then to no cache, with one warning; a cache file
    that cannot be read or written costs a compile, never an exception.
 
+5. **A function that closes over a compiled function is never found again.** numba keys an
+   entry by, among others, a hash of the pickled closure, and a pickled dispatcher carries a UUID
+   that is new in every process. So the kernel's integrators (made by factories over the row and
+   block functions) were compiled afresh by every process that needed them uncached, and saved
+   again as one more entry each time. kkgym's key names a closure's functions by module, name,
+   line, bytecode and options instead (:func:`_stable`; the rest of the source is in the stamp).
+
+On a cold cache, the envs compile the step's integrator, about a third of a first step's compile,
+in a second process while the calling one compiles the rest (:func:`compile_ahead`; the step's
+compile waits for it and loads it: ``KKGYM_COMPILE_AHEAD=0`` turns this off). On 2 cores that
+takes a cold first step of one env from ~23 to ~18 s and of ``make_vec(..., 1024)`` from ~43 to
+~32 s.
+
 The cache folder: ``$KKGYM_CACHE_DIR`` if set, else ``$NUMBA_CACHE_DIR/kkgym`` if numba's variable is
 set, else ``$XDG_CACHE_HOME/kkgym`` (``~/.cache/kkgym``), else ``<tempdir>/kkgym-<uid>``; inside it,
 one ``numba-<stamp>`` folder per version of the sources. :func:`cache_folder` tells which is in use,
@@ -45,6 +58,7 @@ import itertools
 import os
 import shutil
 import stat
+import subprocess
 import sys
 import tempfile
 import time
@@ -57,6 +71,7 @@ import llvmlite
 import numba as nb
 import numpy as np
 from numba.core import caching
+from numba.core.serialize import dumps
 
 try:  # the lock is advisory and POSIX-only; elsewhere saves are as numba's own
     import fcntl
@@ -319,6 +334,19 @@ class _Cache(caching.FunctionCache):
                                         filename_base=self._impl.filename_base,
                                         source_stamp=self._impl.locator.get_source_stamp())
 
+    def _index_key(self, sig: Any, codegen: Any) -> Any:
+        """numba's key of an entry (signature, CPU, bytecode, closure), but with a closure's
+        compiled functions named by what they are (:func:`_stable`): numba pickles them, and a
+        pickled dispatcher carries a UUID new in every process, so the entry of any function that
+        closes over one (the kernel's integrators, made by factories) could never be found by
+        another process: it was compiled afresh, and saved again as a new entry, every time."""
+        closure = self._py_func.__closure__
+        if closure is None:
+            return super()._index_key(sig, codegen)
+        code = hashlib.sha256(self._py_func.__code__.co_code).hexdigest()
+        cells = hashlib.sha256(dumps(tuple(_stable(c.cell_contents) for c in closure))).hexdigest()
+        return (sig, codegen.magic_tuple(), (code, cells))
+
     def load_overload(self, sig: Any, target_context: Any) -> Any:
         try:
             found = super().load_overload(sig, target_context)
@@ -334,6 +362,29 @@ class _Cache(caching.FunctionCache):
             super().save_overload(sig, data)
         except OSError as err:
             _warn_once("write", err)
+
+
+def _stable(value: Any) -> Any:
+    """``value`` (a closure's cell) with every function in it, compiled or not, replaced by a
+    description that is the same in every process: its module, name, line, bytecode, simple
+    constants, compile options and, recursively, its own closure. The rest of its source is in the
+    cache folder's stamp."""
+    from numba.core.dispatcher import Dispatcher
+
+    options: Any = ()
+    if isinstance(value, Dispatcher):
+        options = tuple(sorted((k, repr(v)) for k, v in value.targetoptions.items()))
+        value = value.py_func
+    if isinstance(value, type(_stable)):
+        code = value.__code__
+        consts = tuple(c for c in code.co_consts if isinstance(c, (int, float, str, bytes, bool))
+                       or c is None)
+        cells = tuple(_stable(c.cell_contents) for c in value.__closure__ or ())
+        return ("function", value.__module__, value.__qualname__, code.co_firstlineno,
+                code.co_code, consts, options, cells)
+    if isinstance(value, (tuple, list)):
+        return (type(value).__name__, tuple(_stable(v) for v in value))
+    return value
 
 
 def njit(**options: Any) -> Callable[[F], F]:
@@ -370,6 +421,96 @@ jit_parallel = njit(nogil=True, parallel=True, error_model="numpy")
 #: per call (~25 % of the batch step, contended between threads). ``_nrt`` is numba's own flag, not
 #: in its type stubs; a function compiled so that allocates fails to compile, so misuse cannot pass.
 jit_rows = njit(nogil=True, error_model="numpy", _nrt=False)
+
+
+# ----- compiling ahead, in a second process -----------------------------------------------------
+#: Set to ``0`` to compile everything in the process that needs it (see :func:`compile_ahead`).
+AHEAD_VARIABLE = "KKGYM_COMPILE_AHEAD"
+#: How long a compile waits for the second process before compiling itself (s).
+AHEAD_TIMEOUT = 300.0
+#: dispatcher -> (the pid that started the compile, its process); the process is None once waited for.
+_AHEAD: dict[Any, tuple[int, subprocess.Popen[bytes] | None]] = {}
+_STOP_REGISTERED = False
+
+
+def is_cached(disp: Any, sig: tuple[Any, ...]) -> bool:
+    """Whether kkgym's cache holds ``disp`` compiled for ``sig`` (argument types), for this
+    machine and these sources; True also when there is no cache to look in."""
+    cache = getattr(disp, "_cache", None)
+    if not isinstance(cache, _Cache):
+        return True
+    try:
+        key = cache._index_key(sig, disp.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # an unreadable index: leave the compile to the caller
+        return True
+
+
+def compile_ahead(disp: Any, sig: tuple[Any, ...], module: str, function: str, *args: str) -> bool:
+    """Start compiling ``disp`` for ``sig`` in a second process, which saves it to the cache, so
+    that this process can compile the code around it meanwhile and then load it (issue 16: a cold
+    first step on 2 cores). The second process runs ``module.function(*args)``, which must compile
+    exactly that (:func:`await_ahead`'s caller then finds it in the cache).
+
+    Nothing is started when it is cached already, when caching is off, when ``KKGYM_COMPILE_AHEAD``
+    is ``0``, or when this process started it once already. Returns whether a process was started.
+    The second process is stopped if this one exits first (its half-done compile is lost, not
+    saved: saves are atomic).
+    """
+    folder = cache_folder()
+    if disp in _AHEAD or folder is None or os.environ.get(AHEAD_VARIABLE, "1") == "0":
+        return False
+    _AHEAD[disp] = (os.getpid(), None)  # looked at once per process
+    if not sys.executable or is_cached(disp, sig):
+        return False
+    code = (f"import sys; import kkgym._jit as J\n"
+            f"if J._STAMP != {_STAMP!r}: sys.exit(3)\n"  # another kkgym would cache elsewhere
+            f"import importlib; importlib.import_module({module!r}).{function}(*{args!r})\n")
+    path = os.pathsep.join(p for p in (str(_PACKAGE.parent), os.environ.get("PYTHONPATH")) if p)
+    env = dict(os.environ, KKGYM_CACHE_DIR=str(folder.parent), PYTHONPATH=path)
+    env[AHEAD_VARIABLE] = "0"
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return False
+    global _STOP_REGISTERED
+    if not _STOP_REGISTERED:
+        import atexit
+
+        atexit.register(_stop_ahead)
+        _STOP_REGISTERED = True
+    _AHEAD[disp] = (os.getpid(), proc)
+    return True
+
+
+def await_ahead(disp: Any, timeout: float = AHEAD_TIMEOUT) -> bool:
+    """Wait for the second process compiling ``disp`` (:func:`compile_ahead`), if this process
+    started one; returns whether it finished and saved its compile. After at most ``timeout``
+    seconds it is stopped, and the caller compiles ``disp`` itself as it would have anyway."""
+    pid, proc = _AHEAD.get(disp, (None, None))
+    if proc is None or pid != os.getpid():  # none, waited for already, or a forked copy's
+        return False
+    _AHEAD[disp] = (pid, None)
+    try:
+        code = proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        code = None
+    if code != 0:
+        import logging
+
+        logging.getLogger("kkgym").debug("kkgym: the compile of %s in a second process failed "
+                                         "(exit %s); compiling it here", disp, code)
+    return code == 0
+
+
+def _stop_ahead() -> None:
+    for pid, proc in _AHEAD.values():
+        if proc is not None and pid == os.getpid() and proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def register_marker(py_cls: type, nb_type: type, to_type: Callable[[Any], Any]) -> None:

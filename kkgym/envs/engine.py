@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from kkgym.envs import batch as C
 from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, real_in
 from kkgym.envs.draws import compiled_state
-from kkgym.envs.integrators import Integrator
+from kkgym.envs.integrators import Integrator, compile_ahead
 from kkgym.envs.layout import (
     N_CFG,
     N_DIAG,
@@ -201,6 +201,12 @@ class Engine:
                                  Integrator(kind, False), Integrator(kind, True))
         self.kind = kind
         self._step_scalar, self._vector_step, self._scalar_it, self._vector_it = self._steps[kind]
+
+    def compile_ahead(self, vector: bool) -> bool:
+        """On a cold cache, start compiling the integrator of :meth:`step_vector` (``vector``) or
+        of :meth:`step` in a second process (kkgym.envs.integrators.compile_ahead), which the first
+        such step then loads; returns whether a process was started."""
+        return compile_ahead(self._vector_it if vector else self._scalar_it)
 
     def _note_torus(self, params: TorusParams) -> None:
         """A row now holds ``params``: widen the integrators' kind if it is of another kind."""

@@ -182,6 +182,9 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         self.observation_space = spaces.Box(self.config.observation_low(), high, (N_OBS,),
                                             dtype=np.float32)
         self._engine = Engine(self.config, 1)
+        # On a cold cache, its integrator compiles in a second process while reset and step compile
+        # the rest here (kkgym.envs.integrators.compile_ahead).
+        self._engine.compile_ahead(vector=False)
         self._task = self.config.spec
         # The step's outcome, written by the compiled step: the reward, the flags and the info block
         # of the one row, as float64 (one conversion to Python floats per step).

@@ -19,8 +19,15 @@ from typing import Any
 from numba import types
 from numba.extending import overload
 
+from kkgym import _jit
 from kkgym._jit import register_marker
 from kkgym.physics import kernel as K
+
+#: The argument types every integrator is compiled for (b, rows, start, cnt, h, nsub, land, ws: as
+#: :func:`kkgym.physics.kernel.advance_chunk`'s), on either path: :func:`compile_ahead` compiles
+#: this, and tests/robustness/test_cache.py checks that a step compiles nothing else.
+SIGNATURE = (types.float64[:, ::1], types.int64[::1], types.int64, types.int64, types.float64,
+             types.int64, types.boolean, types.float64[::1])
 
 
 class Integrator:
@@ -61,6 +68,26 @@ class IntegratorType(types.Type):
 register_marker(Integrator, IntegratorType, lambda val: IntegratorType(val.kind, val.vector))
 
 
+def function(it: Integrator) -> Any:
+    """The kernel's compiled function that is ``it``."""
+    return K.INTEGRATORS[it.kind][1 if it.vector else 0]
+
+
+def compile_ahead(it: Integrator) -> bool:
+    """On a cold cache, start compiling ``it`` in a second process (kkgym._jit.compile_ahead)
+    while this one compiles the step around it: the envs call this when they are made, and the
+    step's compile waits for it where it needs the integrator. The integrator is about a third of a
+    first step's compile (7 of 23 s for one env, 15 of 43 s for a vector env of 1024, 2 cores).
+    Returns whether a process was started."""
+    return _jit.compile_ahead(function(it), SIGNATURE, __name__, "_compile_here", it.kind,
+                              "vector" if it.vector else "scalar")
+
+
+def _compile_here(kind: str, path: str) -> None:
+    """:func:`compile_ahead`'s second process: compile (and so cache) the integrator."""
+    function(Integrator(kind, path == "vector")).compile(SIGNATURE)
+
+
 def integrate(it: Integrator, b: Any, rows: Any, start: int, cnt: int, h: float, nsub: int,
               land: bool, ws: Any) -> None:
     """The integrator's advance of rows[start:start + cnt] (compiled code only).
@@ -79,7 +106,8 @@ def _integrate(it: Any, b: Any, rows: Any, start: Any, cnt: Any, h: Any, nsub: A
     function for the integrator's kind and path."""
     if not isinstance(it, IntegratorType):
         return None
-    fn = K.INTEGRATORS[it.kind][1 if it.vector else 0]
+    fn = function(Integrator(it.kind, it.vector))
+    _jit.await_ahead(fn)  # a compile of fn under way in a second process: load it when it is done
 
     def impl(it: Any, b: Any, rows: Any, start: Any, cnt: Any, h: Any, nsub: Any, land: Any,
              ws: Any) -> None:

@@ -83,6 +83,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                          "render_fps": 1.0 / self.config.control_dt}
         self.max_episode_steps = max_episode_steps
         self._engine = Engine(self.config, num_envs, max_steps=max_episode_steps)
+        self._engine.compile_ahead(vector=True)  # on a cold cache (as FallingTorusEnv's)
         self._task = self.config.spec
         self.num_envs = self._engine.n
         if parallel is not None:

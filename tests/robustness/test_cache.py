@@ -280,3 +280,90 @@ def test_njit_refuses_a_cache_option() -> None:
     with pytest.raises(ValueError, match="cache="):
         _jit.njit(cache=True)
 
+
+
+_KEYS = """
+import gc, json
+import kkgym, kkgym.envs.batch, kkgym.envs.vector, kkgym.physics.kernel  # noqa: F401
+from numba.core.registry import CPUDispatcher
+from kkgym import _jit
+keys = {}
+for d in gc.get_objects():
+    if isinstance(d, CPUDispatcher) and isinstance(getattr(d, "_cache", None), _jit._Cache):
+        f = d.py_func
+        name = f"{f.__module__}.{f.__qualname__}:{f.__code__.co_firstlineno}"
+        keys.setdefault(name, []).append(repr(d._cache._index_key((), d.targetctx.codegen())[2]))
+print(json.dumps({k: sorted(v) for k, v in keys.items()}))
+"""
+
+
+def test_every_compiled_function_has_one_cache_key_in_every_process(tmp_path: Path) -> None:
+    """The key of each compiled function's cache entries is the same in two fresh processes, so a
+    process finds what another compiled; and the functions a factory makes at one line of source
+    (the kernel's integrators, over different rows and blocks) have keys of their own. Before
+    kkgym._jit._stable, every function that closes over a compiled one (the integrators among
+    them) got a new key in every process: never found again, and saved anew each time."""
+    import json
+
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _KEYS], env=_env(tmp_path),
+                                      capture_output=True, text=True, check=True).stdout)
+            for _ in range(2)]
+    assert runs[0] == runs[1]
+    assert len(runs[0]) > 40
+    shared = {name: keys for name, keys in runs[0].items() if len(keys) > 1}
+    assert any("integrator" in name for name in shared)
+    for name, keys in shared.items():
+        assert len(set(keys)) == len(keys), name
+
+
+_AHEAD_PROBE = """
+import sys
+import gymnasium as gym, numpy as np
+import kkgym
+from kkgym import _jit
+from kkgym.envs import integrators as I
+env = gym.make("FallingTorus-v0")
+fn = I.function(I.Integrator("paper-fixed", False))
+started = _jit._AHEAD.get(fn, (0, None))[1] is not None
+if sys.argv[1] == "step":
+    env.reset(seed=0)
+    env.step(np.zeros(3, dtype=np.float32))
+print(started, sum(fn.stats.cache_hits.values()), sum(fn.stats.cache_misses.values()))
+"""
+
+
+def test_a_cold_first_step_loads_the_integrator_a_second_process_compiled(tmp_path: Path) -> None:
+    """On an empty cache, gym.make starts compiling the step's integrator in a second process
+    (kkgym._jit.compile_ahead); the first step then loads it from the cache instead of compiling
+    it (one cache hit, no miss). On the cache that leaves, or with KKGYM_COMPILE_AHEAD=0, no
+    second process is started."""
+
+    def probe(cache: Path, what: str, **extra: str) -> str:
+        p = subprocess.run([sys.executable, "-c", _AHEAD_PROBE, what], env=_env(cache, **extra),
+                           capture_output=True, text=True, timeout=1200)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return p.stdout.split()
+
+    assert probe(tmp_path / "a", "step") == ["True", "1", "0"]
+    assert probe(tmp_path / "a", "make") == ["False", "0", "0"]  # cached: nothing to start
+    assert probe(tmp_path / "b", "make", KKGYM_COMPILE_AHEAD="0") == ["False", "0", "0"]
+
+
+def test_a_second_process_that_fails_or_hangs_costs_nothing_but_its_time() -> None:
+    """compile_ahead's process exits with an error, or outlasts the wait: await_ahead returns False
+    (the caller then compiles as it would have), stopping the one that hangs; a second wait does
+    not wait again, and compile_ahead does not start the same compile twice."""
+    from kkgym import _jit
+
+    for code, timeout, exit_code in (("raise SystemExit(4)", 60.0, 4),
+                                     ("import time; time.sleep(600)", 0.5, -9)):
+        fn = _jit.jit(lambda x: x + 1)
+        proc = subprocess.Popen([sys.executable, "-c", code])
+        _jit._AHEAD[fn] = (os.getpid(), proc)
+        try:
+            assert _jit.await_ahead(fn, timeout=timeout) is False
+            assert proc.returncode == exit_code
+            assert _jit.await_ahead(fn) is False  # waited for already
+            assert _jit.compile_ahead(fn, (), "no.such.module", "f") is False
+        finally:
+            _jit._AHEAD.pop(fn, None)
