@@ -40,8 +40,8 @@ compile cache"):
 On a cold cache, the envs compile the step's integrator, about a third of a first step's compile,
 in a second process while the calling one compiles the rest (:func:`compile_ahead`; the step's
 compile waits for it and loads it: ``KKGYM_COMPILE_AHEAD=0`` turns this off). On 2 cores that
-takes a cold first step of one env from ~23 to ~18 s and of ``make_vec(..., 1024)`` from ~43 to
-~32 s.
+took a cold first step of one env from 17-20 s to 14-15 s and of ``make_vec(..., 1024)`` from
+37-42 s to 24-28 s (interleaved runs, ``docs/robustness.md`` section 7).
 
 The cache folder: ``$KKGYM_CACHE_DIR`` if set, else ``$NUMBA_CACHE_DIR/kkgym`` if numba's variable is
 set, else ``$XDG_CACHE_HOME/kkgym`` (``~/.cache/kkgym``), else ``<tempdir>/kkgym-<uid>``; inside it,
@@ -294,10 +294,10 @@ class _LockedIndex(caching.IndexDataCacheFile):
 _WARNED: set[str] = set()
 #: Printed once per process, at the first compile: a first step that compiles for half a minute or
 #: more must not look hung. The times are benchmarks/cold_start.py's on 2 otherwise idle cores
-#: (18-30 s for make + reset + step of one env, 45-65 s for a vector env of 1024, measured
-#: 2026-12-17 at different hours).
+#: (make + reset + step, the integrator compiled ahead: 14-19 s for one env, 24-36 s for a vector
+#: env of 1024, measured 2026-12-17 at two hours; the machine's speed moves them by half).
 COMPILE_MESSAGE = ("kkgym: compiling its numba code for this machine, once per version of its "
-                   "source (20-30 s for one env, up to a minute for 1024, on 2 cores; later runs load "
+                   "source (15-25 s for one env, 25-45 s for 1024, on 2 cores; later runs load "
                    "it in seconds) into {folder} "
                    "(`kkgym cache` shows it, `kkgym cache --clear` clears it)")
 _ANNOUNCED = False
