@@ -25,7 +25,8 @@ from kkgym.physics import kernel as K
 
 #: The argument types every integrator is compiled for (b, rows, start, cnt, h, nsub, land, ws: as
 #: :func:`kkgym.physics.kernel.advance_chunk`'s), on either path: :func:`compile_ahead` compiles
-#: this, and tests/robustness/test_cache.py checks that a step compiles nothing else.
+#: this, and tests/robustness/test_cache.py checks that a cold first step, single and vector,
+#: finds it in the cache and compiles no other signature.
 SIGNATURE = (types.float64[:, ::1], types.int64[::1], types.int64, types.int64, types.float64,
              types.int64, types.boolean, types.float64[::1])
 

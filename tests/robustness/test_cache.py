@@ -322,31 +322,36 @@ import gymnasium as gym, numpy as np
 import kkgym
 from kkgym import _jit
 from kkgym.envs import integrators as I
-env = gym.make("FallingTorus-v0")
-fn = I.function(I.Integrator("paper-fixed", False))
-started = _jit._AHEAD.get(fn, (0, None))[1] is not None
-if sys.argv[1] == "step":
-    env.reset(seed=0)
-    env.step(np.zeros(3, dtype=np.float32))
-print(started, sum(fn.stats.cache_hits.values()), sum(fn.stats.cache_misses.values()))
+out = []
+for make, n, vector in ((gym.make, None, False), (gym.make_vec, 8, True)):
+    env = make("FallingTorus-v0") if n is None else make("FallingTorus-v0", num_envs=n)
+    fn = I.function(I.Integrator("paper-fixed", vector))
+    out.append(_jit._AHEAD.get(fn, (0, None))[1] is not None)
+    if sys.argv[1] == "step":
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    out += [sum(fn.stats.cache_hits.values()), sum(fn.stats.cache_misses.values())]
+print(*out)
 """
 
 
 def test_a_cold_first_step_loads_the_integrator_a_second_process_compiled(tmp_path: Path) -> None:
-    """On an empty cache, gym.make starts compiling the step's integrator in a second process
-    (kkgym._jit.compile_ahead); the first step then loads it from the cache instead of compiling
-    it (one cache hit, no miss). On the cache that leaves, or with KKGYM_COMPILE_AHEAD=0, no
-    second process is started."""
+    """On an empty cache, gym.make (then make_vec) starts compiling the step's integrator in a
+    second process (kkgym._jit.compile_ahead); the first step then loads it from the cache instead
+    of compiling it: one cache hit and no miss for the single env's integrator and for the vector
+    env's (whose row part the single env's compile left in the cache, found by its stable key). On
+    the cache that leaves, or with KKGYM_COMPILE_AHEAD=0, no second process is started."""
 
-    def probe(cache: Path, what: str, **extra: str) -> str:
+    def probe(cache: Path, what: str, **extra: str) -> list[str]:
         p = subprocess.run([sys.executable, "-c", _AHEAD_PROBE, what], env=_env(cache, **extra),
                            capture_output=True, text=True, timeout=1200)
         assert p.returncode == 0, p.stderr[-3000:]
         return p.stdout.split()
 
-    assert probe(tmp_path / "a", "step") == ["True", "1", "0"]
-    assert probe(tmp_path / "a", "make") == ["False", "0", "0"]  # cached: nothing to start
-    assert probe(tmp_path / "b", "make", KKGYM_COMPILE_AHEAD="0") == ["False", "0", "0"]
+    assert probe(tmp_path / "a", "step") == ["True", "1", "0", "True", "1", "0"]
+    nothing = ["False", "0", "0", "False", "0", "0"]
+    assert probe(tmp_path / "a", "make") == nothing  # cached: nothing to start
+    assert probe(tmp_path / "b", "make", KKGYM_COMPILE_AHEAD="0") == nothing
 
 
 def test_a_second_process_that_fails_or_hangs_costs_nothing_but_its_time() -> None:
