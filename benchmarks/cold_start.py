@@ -1,6 +1,6 @@
 """Time of a first step on a new install: numba compiling with an empty cache, then warm.
 
-    python benchmarks/cold_start.py [--repeats 1] [--only single,vector]
+    python benchmarks/cold_start.py [--repeats 1] [--only single,vector] [--readme README.md]
 
 Each case runs in a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (cold), then
 again in a fresh process on the cache the cold run left (warm):
@@ -11,7 +11,9 @@ again in a fresh process on the cache the cold run left (warm):
 Printed: wall-clock seconds and the CPU seconds (user + system) of the process and of the second
 process that compiles the integrator meanwhile on a cold cache (kkgym._jit.compile_ahead), per
 repeat. The machine's load shows in the wall figures; CPU seconds are the steadier measure of
-compile work.
+compile work. ``--readme`` rewrites the table between ``<!-- cold-start:start -->`` and
+``<!-- cold-start:end -->`` (issue 16's targets: cold one env <= 20 s, cold 1024 envs <= 40 s,
+warm <= 2 s).
 """
 
 from __future__ import annotations
@@ -84,15 +86,54 @@ def measure(cases: list[str], repeats: int, root: Path = ROOT) -> dict[str, dict
     return res
 
 
+#: case -> (what the README calls it, cold target s, warm target s).
+TARGETS = {"single": ("`gym.make` + reset + step, one env", 20.0, 2.0),
+           "vector": ("`make_vec(..., num_envs=1024)` + reset + step", 40.0, 2.0)}
+
+
+def table(res: dict[str, dict[str, list[float]]]) -> str:
+    """The README's table of ``res`` (range over the repeats, targets, met)."""
+    import datetime
+
+    def span(v: list[float]) -> str:
+        return f"{min(v):.1f}" if len(v) == 1 else f"{min(v):.1f}–{max(v):.1f}"
+
+    rows = ["| first step | cold (s) | cold, CPU of both processes (s) | warm (s) | target cold / warm "
+            "| met |", "|---|---|---|---|---|---|"]
+    for case, r in res.items():
+        name, cold, warm = TARGETS[case]
+        met = max(r["cold_wall_s"]) <= cold and max(r["warm_wall_s"]) <= warm
+        rows.append(f"| {name} | {span(r['cold_wall_s'])} | {span(r['cold_cpu_s'])} | "
+                    f"{span(r['warm_wall_s'])} | ≤ {cold:g} / ≤ {warm:g} | {'yes' if met else 'no'} |")
+    n = len(next(iter(res.values()))["cold_wall_s"])
+    rows.append("")
+    rows.append(f"`python benchmarks/cold_start.py --repeats {n} --readme README.md`, "
+                f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores; each cold run on an "
+                f"empty cache, each warm run on the cache it left.")
+    return "\n".join(rows)
+
+
 def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--only", default="single,vector", help="comma-separated cases")
     ap.add_argument("--root", type=Path, default=ROOT, help="the checkout whose kkgym is timed")
+    ap.add_argument("--readme", type=Path, default=None, help="rewrite this file's cold-start table")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        raise ValueError(f"--repeats must be >= 1, got {args.repeats}")
+    cases = args.only.split(",")
+    unknown = [c for c in cases if c not in _CASE]
+    if unknown:
+        raise ValueError(f"--only must name cases of {sorted(_CASE)}, got {args.only!r}")
     t0 = time.perf_counter()
-    res = measure(args.only.split(","), args.repeats, args.root)
+    res = measure(cases, args.repeats, args.root)
     print(f"({time.perf_counter() - t0:.0f} s)")
+    if args.readme is not None:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from env_speed import write_between_markers
+
+        write_between_markers(args.readme, "cold-start", table(res))
     return res
 
 
