@@ -4,6 +4,7 @@ long, where the cache is; a process that loads everything from the cache says no
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,7 +42,8 @@ def test_first_compile_is_announced_once_then_never(tmp_path: Path) -> None:
     folder = cold.stdout.split()[-1]
     lines = [line for line in cold.stderr.splitlines() if "kkgym: compiling" in line]
     assert len(lines) == 1, cold.stderr
-    assert folder in lines[0] and "min" in lines[0] and "kkgym cache" in lines[0]
+    assert folder in lines[0] and "kkgym cache" in lines[0]
+    assert re.search(r"\d+-\d+ s for one env, \d+-\d+ s for 1024", lines[0]), lines[0]  # how long
     warm = _run(tmp_path)
     assert warm.stdout.split()[-1] == folder
     assert "compiling" not in warm.stderr, warm.stderr
