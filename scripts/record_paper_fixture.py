@@ -5,6 +5,12 @@ Run once on the code whose numbers are to be kept (it was run on main at d280bb3
 Kirchhoff model was added), and again only when a change to the paper model's numbers is intended:
 
     python scripts/record_paper_fixture.py [--out tests/physics/data/paper_model_fixture.npz]
+
+The kernel runs' starting states and torques are stored with their results (``input/...``), and the
+test starts the kernel from the stored ones: the states are normalised quaternions, and
+``np.linalg.norm`` goes through BLAS, whose dot kernel is chosen per CPU (OpenBLAS's AVX-512 one
+accumulates with fused multiply-adds), so :func:`kernel_inputs` can differ in the last bit from one
+machine to another while the compiled kernel does not.
 """
 
 from __future__ import annotations
@@ -54,17 +60,31 @@ def kernel_states(n: int, seed: int) -> np.ndarray:
     return np.array(ys)
 
 
-def record_kernel() -> dict[str, np.ndarray]:
-    from kkgym.physics import kernel as K
+def kernel_inputs() -> dict[str, np.ndarray]:
+    """Each kernel case's starting states ``input/{case}/y0`` and torques ``input/{case}/torque``."""
     from kkgym.physics.params import TorusParams
-    from kkgym.physics.simulate import make_buffer
 
     out: dict[str, np.ndarray] = {}
     for c, (name, kw) in enumerate(KERNEL_CASES):
         p = TorusParams(**kw)
-        y0 = kernel_states(N_ROWS, seed=100 + c)
+        out[f"input/{name}/y0"] = kernel_states(N_ROWS, seed=100 + c)
         rng = np.random.default_rng(200 + c)
-        torque = rng.normal(0.0, 0.01 * p.T_g, (N_ROWS, 3))
+        out[f"input/{name}/torque"] = rng.normal(0.0, 0.01 * p.T_g, (N_ROWS, 3))
+    return out
+
+
+def record_kernel(inputs: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """The kernel runs of every case from ``inputs`` (default: :func:`kernel_inputs`)."""
+    from kkgym.physics import kernel as K
+    from kkgym.physics.params import TorusParams
+    from kkgym.physics.simulate import make_buffer
+
+    inputs = kernel_inputs() if inputs is None else inputs
+    out: dict[str, np.ndarray] = {}
+    for name, kw in KERNEL_CASES:
+        p = TorusParams(**kw)
+        y0 = inputs[f"input/{name}/y0"]
+        torque = inputs[f"input/{name}/torque"]
         for path, fn in (("serial", K.advance), ("parallel", K.advance_parallel),
                          ("scalar", K.advance_scalar)):
             b = make_buffer(p, y0, torque=torque)
@@ -129,7 +149,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("tests/physics/data/paper_model_fixture.npz"))
     args = ap.parse_args(argv)
-    data = {**record_kernel(), **record_envs()}
+    inputs = kernel_inputs()
+    data = {**inputs, **record_kernel(inputs), **record_envs()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(args.out, **data)
     print(f"wrote {len(data)} arrays to {args.out} ({args.out.stat().st_size / 1e3:.0f} kB)")

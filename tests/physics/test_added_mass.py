@@ -66,11 +66,15 @@ def test_thick_torus_departs_from_strip_theory_the_expected_way() -> None:
 
 
 def test_table_is_the_solver_at_its_nodes_and_close_between() -> None:
+    """At its nodes the table is the solver's result, to the solver's rounding on this CPU: its dense
+    solve goes through LAPACK, whose kernels are chosen per CPU, and at the fattest node (d/D 0.92)
+    table and solver differed by 3e-12 on an AMD EPYC (the table was made on an AVX-512 machine;
+    the other nodes agree to 2e-15 there)."""
     nodes = np.asarray(table.EPS)
     for i in (0, 30, 60, len(nodes) - 1):
         exact = am.torus_coefficients(float(nodes[i]))
         got = am.potential_coefficients(float(nodes[i]))
-        assert got == pytest.approx(exact, abs=1e-12)
+        assert got == pytest.approx(exact, abs=1e-10)
         assert got == pytest.approx((table.K3[i], table.K1[i], table.J1[i]), abs=1e-12)
     for i in (5, 28, 50, 80):
         e = math.sqrt(nodes[i] * nodes[i + 1])

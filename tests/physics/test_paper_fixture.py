@@ -1,7 +1,13 @@
 """The paper's model is unchanged bit for bit: kernel runs (every paper-model option, the block,
 threaded, scalar and single-state paths, landings included) and seeded env episodes (single and
 vector) give exactly the numbers recorded before the Kirchhoff model was added
-(``scripts/record_paper_fixture.py``, run on main at d280bb3)."""
+(``scripts/record_paper_fixture.py``, run on main at d280bb3).
+
+The kernel runs start from the states and torques stored in the fixture. They were added to it on
+2026-12-17, as the recording machine (AVX-512) had made them: its BLAS normalised each quaternion with
+a fused multiply-add dot product, and an AMD EPYC (AVX2) gets the last bit of 32 of the 1300 state
+numbers otherwise; started from the stored ones, the kernel reproduced every recorded number there.
+"""
 
 from __future__ import annotations
 
@@ -46,7 +52,20 @@ def _compare(now: dict[str, np.ndarray], recorded: dict[str, np.ndarray], prefix
 
 
 def test_kernel_runs_bitwise(recorded: dict[str, np.ndarray]) -> None:
-    _compare(_recorder().record_kernel(), recorded, "kernel/")
+    inputs = {k: v for k, v in recorded.items() if k.startswith("input/")}
+    _compare(_recorder().record_kernel(inputs), recorded, "kernel/")
+
+
+def test_the_stored_inputs_are_the_recorders_states(recorded: dict[str, np.ndarray]) -> None:
+    """The stored starting states are kernel_states' up to the last bit of the quaternion's
+    normalisation (BLAS's dot differs by CPU); the torques, drawn by NumPy's generator, exactly."""
+    now = _recorder().kernel_inputs()
+    assert sorted(now) == sorted(k for k in recorded if k.startswith("input/"))
+    for k, v in now.items():
+        if k.endswith("/torque"):
+            np.testing.assert_array_equal(v, recorded[k], err_msg=k)
+        else:
+            np.testing.assert_array_max_ulp(v, recorded[k], maxulp=1)
 
 
 def test_env_episodes_bitwise(recorded: dict[str, np.ndarray]) -> None:
