@@ -107,9 +107,11 @@ def table(res: dict[str, dict[str, list[float]]]) -> str:
                     f"{span(r['warm_wall_s'])} | ≤ {cold:g} / ≤ {warm:g} | {'yes' if met else 'no'} |")
     n = len(next(iter(res.values()))["cold_wall_s"])
     rows.append("")
+    from env_speed import machine
+
     rows.append(f"`python benchmarks/cold_start.py --repeats {n} --readme README.md`, "
-                f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores; each cold run on an "
-                f"empty cache, each warm run on the cache it left.")
+                f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores ({machine()['cpu']}); "
+                f"each cold run on an empty cache, each warm run on the cache it left.")
     return "\n".join(rows)
 
 
