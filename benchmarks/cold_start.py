@@ -91,8 +91,8 @@ TARGETS = {"single": ("`gym.make` + reset + step, one env", 20.0, 2.0),
            "vector": ("`make_vec(..., num_envs=1024)` + reset + step", 40.0, 2.0)}
 
 
-def table(res: dict[str, dict[str, list[float]]]) -> str:
-    """The README's table of ``res`` (range over the repeats, targets, met)."""
+def table(res: dict[str, dict[str, list[float]]], cpu: str) -> str:
+    """The README's table of ``res`` (range over the repeats, targets, met), measured on ``cpu``."""
     import datetime
 
     def span(v: list[float]) -> str:
@@ -107,10 +107,8 @@ def table(res: dict[str, dict[str, list[float]]]) -> str:
                     f"{span(r['warm_wall_s'])} | ≤ {cold:g} / ≤ {warm:g} | {'yes' if met else 'no'} |")
     n = len(next(iter(res.values()))["cold_wall_s"])
     rows.append("")
-    from env_speed import machine
-
     rows.append(f"`python benchmarks/cold_start.py --repeats {n} --readme README.md`, "
-                f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores ({machine()['cpu']}); "
+                f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores ({cpu}); "
                 f"each cold run on an empty cache, each warm run on the cache it left.")
     return "\n".join(rows)
 
@@ -133,9 +131,9 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
     print(f"({time.perf_counter() - t0:.0f} s)")
     if args.readme is not None:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from env_speed import write_between_markers
+        from env_speed import machine, write_between_markers
 
-        write_between_markers(args.readme, "cold-start", table(res))
+        write_between_markers(args.readme, "cold-start", table(res, machine()["cpu"]))
     return res
 
 

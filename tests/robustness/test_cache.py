@@ -281,7 +281,6 @@ def test_njit_refuses_a_cache_option() -> None:
         _jit.njit(cache=True)
 
 
-
 _KEYS = """
 import gc, json
 import kkgym, kkgym.envs.batch, kkgym.envs.vector, kkgym.physics.kernel  # noqa: F401
