@@ -1,19 +1,23 @@
 """env_speed.py a-d of this checkout against another git ref, measured in the same run.
 
-    python benchmarks/compare_refs.py --base main [--repeats 5] [--only abcd] [--quick]
+    python benchmarks/compare_refs.py --base main [--repeats 5] [--inner 1] [--only abcd] [--quick]
 
 The base ref is exported (``git archive``) into a temporary folder; each tree runs its own
 ``benchmarks/env_speed.py`` (so each imports its own kkgym), with its own numba cache, warmed once
 before timing. Repeats are interleaved (base, new, then new, base, ...), one fresh process per
-figure, so that a change of load on a shared machine falls on both. Printed per benchmark: the
-figure of each tree per repeat, and the paired speed ratio new / base (> 1: the new code is
-faster) with its median, min and max over the repeats.
+figure, so that a change of load on a shared machine falls on both; ``--inner K`` makes each
+process's figure the best of K runs, as ``env_speed.py`` itself reports them (one process is often
+slowed as a whole on a shared VM). Printed per benchmark: the median figure of each tree, and the
+paired speed ratio new / base (> 1: the new code is faster) with its median, a distribution-free
+95 % confidence interval for that median (order statistics of the paired ratios, by the binomial
+distribution: no assumption on how the noise is spread), and its min and max.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -51,15 +55,37 @@ def export(ref: str, dest: Path) -> Path:
     return dest
 
 
-def run(tree: Path, bench: str, quick: bool, cache: Path) -> dict[str, Any]:
-    """One figure of ``tree``'s env_speed.py in a fresh process."""
+def median_interval(values: list[float], level: float = 0.95) -> tuple[float, float]:
+    """A distribution-free confidence interval for the median of ``values``.
+
+    The interval ``[x_(k), x_(n+1-k)]`` of the sorted values, with the largest k for which the
+    chance that fewer than k of n values fall below the median, P(Binomial(n, 1/2) < k), is at most
+    (1 - level) / 2. Needs n >= 6 at level 0.95; smaller samples raise ValueError.
+    """
+    n = len(values)
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level={level!r} is out of range: it must be in (0, 1)")
+    tail, k, below = (1.0 - level) / 2.0, 0, 0.0
+    while k < n // 2:
+        below += math.comb(n, k) / 2.0**n  # P(Binomial(n, 1/2) <= k)
+        if below > tail:
+            break
+        k += 1
+    if k == 0:
+        raise ValueError(f"{n} values are too few for a {level:.0%} interval of the median")
+    xs = sorted(values)
+    return xs[k - 1], xs[n - k]
+
+
+def run(tree: Path, bench: str, quick: bool, cache: Path, inner: int = 1) -> dict[str, Any]:
+    """One figure of ``tree``'s env_speed.py in a fresh process, the best of ``inner`` runs."""
     code = (
         "import json, sys\n"
         f"sys.path.insert(0, {str(tree / 'benchmarks')!r})\n"
         "import env_speed as E\n"
         "import kkgym\n"
         f"assert kkgym.__file__.startswith({str(tree)!r}), kkgym.__file__\n"
-        f"print('RESULT', json.dumps(E.bench_{bench}({quick!r}, 1)))\n"
+        f"print('RESULT', json.dumps(E.bench_{bench}({quick!r}, {inner!r})))\n"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), KKGYM_CACHE_DIR=str(cache))
     out = subprocess.run([sys.executable, "-c", code], cwd=str(tree), env=env, check=True,
@@ -78,10 +104,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--base-dir", type=Path, default=None,
                     help="an exported tree to use instead of exporting --base")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--inner", type=int, default=1,
+                    help="runs per process; its figure is their best (default 1)")
     ap.add_argument("--only", default="abcd")
     ap.add_argument("--quick", action="store_true", help="env_speed's quick figures")
     ap.add_argument("--out", type=Path, default=None, help="write the raw figures here (JSON)")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats={args.repeats} is out of range: it must be at least 1")
+    if args.inner < 1:
+        ap.error(f"--inner={args.inner} is out of range: it must be at least 1")
     with tempfile.TemporaryDirectory(prefix="kkgym-compare-") as tmp:
         t = Path(tmp)
         base = args.base_dir or export(args.base, t / "base")
@@ -96,17 +128,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             order = ("base", "new") if r % 2 == 0 else ("new", "base")
             for b in args.only:
                 for k in order:
-                    raw[b][k].append(run(trees[k], b, args.quick, caches[k]))
+                    raw[b][k].append(run(trees[k], b, args.quick, caches[k], args.inner))
             print(f"repeat {r + 1}/{args.repeats} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    print(f"new = {ROOT}, base = {args.base_dir or args.base}; {args.repeats} interleaved repeats")
+    print(f"new = {ROOT}, base = {args.base_dir or args.base}; {args.repeats} interleaved repeats, "
+          f"each the best of {args.inner} run(s)")
     for b in args.only:
         for what, (key, up) in (("absolute", FIGURES[b]), ("over its baseline", RELATIVE[b])):
             old = [x[key] for x in raw[b]["base"]]
             new = [x[key] for x in raw[b]["new"]]
             ratios = [speed(n, up) / speed(o, up) for o, n in zip(old, new, strict=True)]
+            ci = ("95 % CI {:.3f}-{:.3f}, ".format(*median_interval(ratios))
+                  if len(ratios) >= 6 else "")
             print(f"{b}. {key} ({what}): base {statistics.median(old):.4g} "
                   f"new {statistics.median(new):.4g}; speed new/base median "
-                  f"{statistics.median(ratios):.3f} [min {min(ratios):.3f}, max {max(ratios):.3f}]")
+                  f"{statistics.median(ratios):.3f} [{ci}min {min(ratios):.3f}, max {max(ratios):.3f}]")
     if args.out is not None:
         args.out.write_text(json.dumps(raw, indent=1))
     return raw
