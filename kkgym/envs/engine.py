@@ -137,6 +137,9 @@ class Engine:
         self.n = n = int(n)
         self.n_terms = len(task.step_terms)
         self.params: list[TorusParams] = [config.nominal] * n
+        # Whether any row may hold a torus other than the nominal one (else the autoresets'
+        # _set_params has nothing to write: every row already holds it).
+        self._custom_params = False
         self._nominal_packed = config.nominal.pack()
         self._nominal_bound = config.torque_bound_for(config.nominal)
         self._randomized = config.randomized
@@ -174,8 +177,10 @@ class Engine:
         self.terms = self.batch.terms
         self.diag = self.batch.diag
         self.steps = self.batch.steps
-        # The generator each row's compiled draws read (kkgym.envs.draws), kept alive here.
+        # The generator each row's compiled draws read (kkgym.envs.draws), kept alive here, and
+        # how many rows have no state address (0: their generator is not PCG64, or not set yet).
         self._state_owner: list[np.random.Generator | None] = [None] * n
+        self._stateless = n
         self._no_override = np.full((1, N_OVERRIDE), np.nan)
         #: True / False: always / never share the rows among numba's threads; None: decide by
         #: measuring (see :meth:`step_vector`).
@@ -296,6 +301,7 @@ class Engine:
                 f"{math.degrees(tilt):.1f} deg puts its lowest point at or below z = 0"
             )
         self.params[i] = params
+        self._custom_params |= params is not cfgn.nominal
         self._note_torus(params)
 
     def _draw_in_python(self, m: int, gens: list[np.random.Generator]) -> list[TorusParams] | None:
@@ -317,13 +323,15 @@ class Engine:
 
     def _set_params(self, m: int, params: list[TorusParams] | None) -> None:
         """Record the tori of the first m started rows (see :meth:`_draw_in_python`)."""
-        rows = self.starts.rows[:m].tolist()
         if params is None:
+            if not self._custom_params:  # every row holds the nominal torus already
+                return
             nominal = self.config.nominal
-            for i in rows:
+            for i in self.starts.rows[:m].tolist():
                 self.params[i] = nominal
         else:
-            for k, i in enumerate(rows):
+            self._custom_params = True
+            for k, i in enumerate(self.starts.rows[:m].tolist()):
                 self.params[i] = params[k]
                 self._note_torus(params[k])
 
@@ -340,14 +348,19 @@ class Engine:
             if g is not owner[i]:
                 st.states[i] = compiled_state(g)
                 owner[i] = g
+        self._stateless = int(np.count_nonzero(st.states == 0))
 
     def _compiled_draws(self, m: int, gens: list[np.random.Generator]) -> bool:
         """Whether the compiled step can draw the restarts st.rows[:m] itself (each row's generator
         is a PCG64 one, its state address noted)."""
         rows = self.starts.rows[:m].tolist()
         owner = self._state_owner
-        if any(gens[i] is not owner[i] for i in rows):
-            self.use_generators(rows, gens)
+        for i in rows:
+            if gens[i] is not owner[i]:
+                self.use_generators(rows, gens)
+                break
+        if not self._stateless:  # every row has its state address
+            return True
         states = self.starts.states
         return all(states[i] != 0 for i in rows)
 
@@ -443,6 +456,7 @@ class Engine:
         state = self.__dict__.copy()
         # Addresses are not valid in another process or copy; entry points do not pickle.
         state["_state_owner"] = [None] * self.n
+        state["_stateless"] = self.n
         state["starts"] = self.starts._replace(states=np.zeros_like(self.starts.states))
         # The step's scratch holds nothing between steps: only its block count travels.
         state["batch"] = self.batch._replace(ws=self.batch.ws[:, :0])

@@ -214,3 +214,45 @@ def test_sb3_adapter_is_success_is_the_regime_on_regime_tasks() -> None:
                 break
         assert len(seen) >= 2
         assert all(r != task for r in seen)  # zero torque makes neither regime
+
+
+def test_an_autoreset_row_gets_the_nominal_torus_back_after_an_episode_on_a_given_one() -> None:
+    # reset(options={"params": ...}) puts a torus of the caller's into every row; the autoresets
+    # start episodes without options, on the nominal torus (the engine skips writing it only
+    # while no row holds another).
+    import dataclasses
+
+    venv = FallingTorusVectorEnv(num_envs=2)
+    nominal = venv.config.nominal
+    custom = dataclasses.replace(nominal)
+    assert custom is not nominal and custom == nominal
+    venv.reset(seed=3, options={"params": custom})
+    engine = venv._engine
+    assert all(p is custom for p in engine.params)
+    ended = None
+    for _ in range(5000):
+        *_, term, trunc, _ = venv.step(np.zeros((2, 3), dtype=np.float32))
+        if ended is not None:
+            break  # the step after an end restarts the row (NEXT_STEP)
+        if (term | trunc).any():
+            ended = term | trunc
+    assert ended is not None, "no episode ended in 5000 steps"
+    for i in range(2):
+        assert engine.params[i] is (nominal if ended[i] else custom)
+
+
+def test_restarts_are_drawn_compiled_only_while_every_restarted_rows_generator_is_pcg64() -> None:
+    # The compiled step reads a PCG64 state by address; a row with another BitGenerator is drawn
+    # in Python. The engine counts the rows without an address when generators change, and the
+    # check must follow a change either way.
+    venv = FallingTorusVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    e = venv._engine
+    e.starts.rows[:2] = [0, 1]
+    gens = list(venv._gens)
+    assert e._compiled_draws(2, gens)
+    gens[1] = np.random.Generator(np.random.MT19937(1))
+    assert not e._compiled_draws(2, gens)
+    assert e._compiled_draws(1, gens)  # row 0 alone: still PCG64
+    gens[1] = np.random.default_rng(1)
+    assert e._compiled_draws(2, gens)
