@@ -111,8 +111,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--steps", type=int, default=100, help="steps per block (default 100)")
     ap.add_argument("--out", type=Path, default=None, help="write the block times here (JSON)")
     ap.add_argument("--keep", type=Path, default=None,
-                    help="keep the exported trees and their caches in this folder, one per ref, and "
-                         "reuse them in later runs (a run then starts warm)")
+                    help="keep the exported trees and their caches in this folder, one per commit, "
+                         "and reuse them in later runs (a run then starts warm)")
     args = ap.parse_args(argv)
     for name in ("pairs", "blocks", "steps"):
         if getattr(args, name) < 1:
@@ -121,7 +121,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         t = args.keep or Path(tmp)
 
         def tree_of(ref: str) -> Path:
-            dest = t / f"tree-{ref}"
+            # Named by the commit, so that a kept tree is reused only for the same code (a branch
+            # name moves).
+            sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", f"{ref}^{{commit}}"],
+                                 check=True, capture_output=True, text=True).stdout.strip()
+            dest = t / f"tree-{sha}"
             return dest if args.keep is not None and dest.is_dir() else export(ref, dest)
 
         trees = {"base": args.base_dir or tree_of(args.base),
