@@ -77,6 +77,12 @@ def median_interval(values: list[float], level: float = 0.95) -> tuple[float, fl
     return xs[k - 1], xs[n - k]
 
 
+def interval_text(values: list[float]) -> str:
+    """``"95 % CI lo-hi, "`` for the median of ``values`` (median_interval), or ``""`` when there
+    are too few of them for one."""
+    return "95 % CI {:.3f}-{:.3f}, ".format(*median_interval(values)) if len(values) >= 6 else ""
+
+
 def run(tree: Path, bench: str, quick: bool, cache: Path, inner: int = 1) -> dict[str, Any]:
     """One figure of ``tree``'s env_speed.py in a fresh process, the best of ``inner`` runs."""
     code = (
@@ -137,8 +143,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             old = [x[key] for x in raw[b]["base"]]
             new = [x[key] for x in raw[b]["new"]]
             ratios = [speed(n, up) / speed(o, up) for o, n in zip(old, new, strict=True)]
-            ci = ("95 % CI {:.3f}-{:.3f}, ".format(*median_interval(ratios))
-                  if len(ratios) >= 6 else "")
+            ci = interval_text(ratios)
             print(f"{b}. {key} ({what}): base {statistics.median(old):.4g} "
                   f"new {statistics.median(new):.4g}; speed new/base median "
                   f"{statistics.median(ratios):.3f} [{ci}min {min(ratios):.3f}, max {max(ratios):.3f}]")

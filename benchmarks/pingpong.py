@@ -31,7 +31,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from compare_refs import ROOT, export, median_interval
+from compare_refs import ROOT, export, interval_text
 
 WORKER = r"""
 import json, sys, time
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           f"{args.blocks} alternating blocks of {args.steps} steps of 1024 envs each")
     print("speed new/base per pair (median of its block ratios): "
           + " ".join(f"{x:.3f}" for x in per_pair))
-    ci = ("95 % CI {:.3f}-{:.3f}, ".format(*median_interval(per_pair)) if len(per_pair) >= 6 else "")
+    ci = interval_text(per_pair)
     print(f"b. speed new/base: median over pairs {statistics.median(per_pair):.3f} [{ci}"
           f"min {min(per_pair):.3f}, max {max(per_pair):.3f}]; median over all "
           f"{len(every)} blocks {statistics.median(every):.3f}")

@@ -42,3 +42,11 @@ def test_median_interval_refuses_what_it_cannot_answer(values: list[float], leve
                                                        match: str) -> None:
     with pytest.raises(ValueError, match=match):
         median_interval(values, level)
+
+
+def test_interval_text_gives_the_interval_only_where_there_is_one() -> None:
+    from compare_refs import interval_text
+
+    xs = [float(x) for x in range(1, 16)]
+    assert interval_text(xs) == "95 % CI {:.3f}-{:.3f}, ".format(*median_interval(xs))
+    assert interval_text(xs[:5]) == ""
