@@ -255,7 +255,10 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         info["landed"] = landed
         regime = self._classify().value if self._task.classify else ""
         end = EpisodeEnd(landed, info["tilt_deg"], info["time"], regime, self.config)
-        success = bool(self._task.success(end))
+        if self._task.compiled_success:
+            success = v[_SUCCESS] != 0.0  # the step's
+        else:
+            success = bool(self._task.success(end))
         info["success"] = success
         info["is_success"] = success
         if landed:
@@ -414,6 +417,7 @@ _TRUNCATED = _FLAGS + Flag.TRUNCATED
 _NUMERICAL = _FLAGS + Flag.NUMERICAL
 _LANDED = _FLAGS + Flag.LANDED
 _DONE = _FLAGS + Flag.DONE
+_SUCCESS = _FLAGS + Flag.SUCCESS
 _STEP_INFO = _OUT + Info.TILT_DEG
 
 __all__ = ["RESET_OPTIONS", "V_SCALE", "W_SCALE", "FallingTorusEnv"]

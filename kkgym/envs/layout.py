@@ -76,6 +76,7 @@ class Diag(enum.IntEnum):
     CLEARANCE = 1  # height of the lowest point above the bottom, m
     SPEED = 2  # |U|, m/s
     EFFORT = 3  # |a|^2 of the clipped action, -
+    SUCCESS = 4  # 1 where the task's compiled success rule holds after the step, else 0
 
 
 N_DIAG = len(Diag)
@@ -89,6 +90,7 @@ class Flag(enum.IntEnum):
     NUMERICAL = 2  # the integrator failed
     LANDED = 3  # the episode ended touching the bottom
     DONE = 4  # terminated or truncated
+    SUCCESS = 5  # the episode ended and the task's compiled success rule holds (else False)
 
 
 N_FLAGS = len(Flag)

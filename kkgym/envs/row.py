@@ -6,9 +6,10 @@ A control step of row i, in the order :func:`step_rows` takes it:
 1. :func:`torque`: the clipped action times the torque bound, plus the disturbance;
 2. the physics kernel's substeps (kkgym.physics.kernel: the very code the tests validate);
 3. :func:`finish`: the disturbance's update (:func:`disturb`), the observation (:func:`observe`),
-   what the step measured (:func:`motion`) and the task's reward terms (kkgym.envs.tasks);
-4. :func:`outcome`: the step count, the episode-end rule (terminated, truncated), the reward and
-   the infos.
+   what the step measured (:func:`motion`), the task's reward terms and its compiled success rule
+   (kkgym.envs.tasks);
+4. :func:`outcome`: the step count, the episode-end rule (terminated, truncated), success where
+   the episode ended, the reward and the infos.
 
 Arrays and their columns: :mod:`kkgym.envs.records` and :mod:`kkgym.envs.layout`.
 """
@@ -27,7 +28,7 @@ from kkgym.envs.layout import KEY_SCALE, Cfg, Diag, Draw, Flag, Info, Limit, Obs
 from kkgym.envs.noise import NOISE_CLIP, clip, normal_zig, tnormal
 from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.tasks.base import Motion
-from kkgym.envs.tasks.dispatch import task_reward, task_start
+from kkgym.envs.tasks.dispatch import task_reward, task_start, task_success
 from kkgym.physics import kernel as K
 from kkgym.physics.kernel import B
 from kkgym.physics.state import N_STATE, S, rotation
@@ -82,6 +83,7 @@ def finish(task: Any, i: int, s: Batch) -> None:
         # and report no reward rather than compute from NaN.
         for k in range(s.terms.shape[1]):
             s.terms[i, k] = 0.0
+        s.diag[i, Diag.SUCCESS] = 0.0
         return
     disturb(i, s.cfg, s.rng, s.ou)
     observe(i, b, s.cfg, s.rng, s.obs)
@@ -90,6 +92,7 @@ def finish(task: Any, i: int, s: Batch) -> None:
     s.diag[i, Diag.CLEARANCE] = K.row_clearance(b, i)
     s.diag[i, Diag.SPEED] = m.speed
     task_reward(task, i, m, b, s.cfg, s.weights, s.work, s.terms)
+    s.diag[i, Diag.SUCCESS] = 1.0 if task_success(task, i, m, b, s.cfg, s.work) else 0.0
 
 
 @jit_inline
@@ -178,8 +181,9 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     Terminated: the torus touched the bottom. Truncated (unless terminated): a numerical error or
     the env's time limit; and the step limit when there is one, even at contact (Gymnasium's
     TimeLimit truncates at the step limit whatever else happened). A row just started
-    (``restart``: NEXT_STEP's autoreset) neither ends nor earns. The reward is the sum of the
-    task's terms, in their order.
+    (``restart``: NEXT_STEP's autoreset) neither ends nor earns. Success: the episode ended and
+    the task's compiled success rule held after its last step (always False for a task whose rule
+    is Python). The reward is the sum of the task's terms, in their order.
     """
     b = s.b
     st = b[i, B.STATUS]
@@ -211,6 +215,7 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     flags[Flag.NUMERICAL, i] = num
     flags[Flag.LANDED, i] = land
     flags[Flag.DONE, i] = end
+    flags[Flag.SUCCESS, i] = end and s.diag[i, Diag.SUCCESS] != 0.0
     info[Info.TILT_DEG, i] = tilt_deg
     info[Info.HEIGHT, i] = b[i, S.Z]
     info[Info.CLEARANCE, i] = s.diag[i, Diag.CLEARANCE]
@@ -283,6 +288,7 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     s.diag[i, Diag.CLEARANCE] = c
     s.diag[i, Diag.SPEED] = math.sqrt(v1 * v1 + v2 * v2 + v3 * v3)
     s.diag[i, Diag.EFFORT] = 0.0
+    s.diag[i, Diag.SUCCESS] = 0.0
     return True
 
 

@@ -17,6 +17,14 @@ from kkgym.envs.layout import N_OBS, STEP_INFO_KEYS, Flag, Info
 from kkgym.envs.tasks import EpisodeEnd
 from kkgym.physics.state import N_STATE
 
+# The rows of the outcome read at every step, as plain ints: NumPy indexes with an IntEnum member
+# by a slower path than with an int (0.27 against 0.11 us each, and more after the compiled step
+# has evicted the interpreter's data from the caches).
+_TERMINATED, _TRUNCATED, _NUMERICAL, _LANDED, _DONE, _SUCCESS = (int(f) for f in (
+    Flag.TERMINATED, Flag.TRUNCATED, Flag.NUMERICAL, Flag.LANDED, Flag.DONE, Flag.SUCCESS))
+_LANDING_TILT, _LANDING_SPEED, _FALL_TIME, _TILT_DEG, _TIME = (int(f) for f in (
+    Info.LANDING_TILT, Info.LANDING_SPEED, Info.FALL_TIME, Info.TILT_DEG, Info.TIME))
+
 
 def _exact(f: Any) -> bool:
     """Whether an array with these flags is the layout the compiled step takes as it is."""
@@ -106,6 +114,11 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._none = np.zeros(0, dtype=np.int64)
         task = self._task
         self._step_keys = STEP_INFO_KEYS + tuple("reward_" + t.name for t in task.step_terms)
+        # The info block's rows TILT_DEG.. are the per-step keys, one each (zipped at every step).
+        if len(self._step_keys) != Info.TERMS + self._engine.n_terms - Info.TILT_DEG:
+            raise RuntimeError(f"the info block's per-step rows do not match {self._step_keys}")
+        # The EpisodeEnd is built only for a Python success rule or end-of-episode terms.
+        self._python_end = not task.compiled_success or bool(task.end_terms)
         self._end_terms = tuple(("reward_" + t.name, self._engine.weights[t.name])
                                 for t in task.end_terms)
         ones = np.ones(self.num_envs, dtype=bool)
@@ -205,8 +218,8 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         out = e.new_outcome()
         ended = e.step_vector(a32, rows, self._gens, out)
         flags, rewards, info_block, ended_rows = out
-        terminated, truncated = flags[Flag.TERMINATED], flags[Flag.TRUNCATED]
-        done = flags[Flag.DONE]
+        terminated, truncated = flags[_TERMINATED], flags[_TRUNCATED]
+        done = flags[_DONE]
         if self._record:
             for i in rows.tolist():
                 self._paths[i] = [e.buf[i, :N_STATE].copy()]
@@ -237,25 +250,26 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                flags: NDArray[np.bool_], n_numerical: int = -1) -> dict[str, Any]:
         """Gymnasium's vector infos: the per-step keys for every row; where rows ended (``done``,
         None when none did), the end-of-episode keys with their masks, ``success`` and
-        ``is_success`` (the task's success rule), and the classifier's ``regime`` on tasks that
-        classify. The masks that are the same every step (all True, and the zero end-of-episode
-        terms) are shared read-only arrays, built once. ``n_numerical``: how many ended in a
-        numerical error (-1: count them here)."""
+        ``is_success`` (the task's success rule: the step's flag where it is compiled), and the
+        classifier's ``regime`` on tasks that classify. The masks that are the same every step
+        (all True, and the zero end-of-episode terms) are shared read-only arrays, built once.
+        ``n_numerical``: how many ended in a numerical error (-1: count them here)."""
         e = self._engine
         infos: dict[str, Any] = self._constant_infos.copy()
-        infos.update(zip(self._step_keys, block[Info.TILT_DEG:], strict=True))
+        # strict=False: the lengths are checked in __init__ (strict costs ~1.5 us a step, warm).
+        infos.update(zip(self._step_keys, block[_TILT_DEG:], strict=False))
         if done is not None:
-            landed = flags[Flag.LANDED]
-            numerical = flags[Flag.NUMERICAL]
+            landed = flags[_LANDED]
+            numerical = flags[_NUMERICAL]
             landed_mask = landed.copy()
             landed_mask.flags.writeable = False
             done_mask = done.copy()
             done_mask.flags.writeable = False
             infos.update({
                 "landed": landed, "_landed": done_mask,
-                "tilt_at_landing_deg": block[Info.LANDING_TILT], "_tilt_at_landing_deg": landed_mask,
-                "landing_speed": block[Info.LANDING_SPEED], "_landing_speed": landed_mask,
-                "fall_time": block[Info.FALL_TIME], "_fall_time": landed_mask,
+                "tilt_at_landing_deg": block[_LANDING_TILT], "_tilt_at_landing_deg": landed_mask,
+                "landing_speed": block[_LANDING_SPEED], "_landing_speed": landed_mask,
+                "fall_time": block[_FALL_TIME], "_fall_time": landed_mask,
             })
             if n_numerical > 0 or (n_numerical < 0 and numerical.any()):
                 infos["numerical_error"] = numerical & done
@@ -271,9 +285,12 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                     ).value
                 infos["regime"] = regimes
                 infos["_regime"] = done.copy()
-            self._end = EpisodeEnd(landed, block[Info.TILT_DEG], block[Info.TIME], regimes,
-                                   self.config)
-            success = np.asarray(self._task.success(self._end), dtype=bool) & done
+            if self._python_end:
+                self._end = EpisodeEnd(landed, block[_TILT_DEG], block[_TIME], regimes, self.config)
+            if self._task.compiled_success:
+                success = flags[_SUCCESS]  # the step's, where rows ended
+            else:
+                success = np.asarray(self._task.success(self._end), dtype=bool) & done
             infos["success"] = success
             infos["_success"] = done_mask
             infos["is_success"] = success

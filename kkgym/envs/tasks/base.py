@@ -9,8 +9,12 @@ A task (one module, see ``docs/tasks.md``) declares a :class:`TaskSpec`:
   ``start(i, m, b, cfg, work)`` that sets up its own per-row state at an episode's start;
 - its own per-row state, ``work`` float64 columns (the layout is the task's, an enum in its module;
   zeroed at every start before ``start`` runs);
-- its **success** rule, a Python function of the :class:`EpisodeEnd`, reported as
-  ``info["success"]`` and ``info["is_success"]`` (SB3's name) when an episode ends;
+- its **success** rule, reported as ``info["success"]`` and ``info["is_success"]`` (SB3's name)
+  when an episode ends: either compiled, ``success(i, m, b, cfg, work) -> bool`` of the row after
+  its last step, evaluated in the step; or, for a rule that needs what only Python has (the
+  classifier's verdict on the recorded path), a Python function of the :class:`EpisodeEnd`. A
+  task has one rule, in one of the two forms; at 1024 envs the Python form costs ~3 % of the
+  vector env's step;
 - its episode settings (whether episodes are classified into regimes, ``info["regime"]``) and its
   registration (env id, default keyword arguments, ``max_episode_steps``) and the heuristics the
   evaluation table shows beside trained policies.
@@ -55,7 +59,7 @@ class Term:
 
 
 class EpisodeEnd(NamedTuple):
-    """An ended episode, as the success rule and ``end_reward`` see it: scalars in the single env,
+    """An ended episode, as a Python success rule and ``end_reward`` see it: scalars in the single env,
     arrays (one entry per row, meaningful where the row's episode ended) in the vector env."""
 
     landed: Any  # bool: the episode ended touching the bottom
@@ -74,7 +78,7 @@ class TaskSpec:
     summary: str
     terms: tuple[Term, ...]
     reward: Any  # a compiled function, see reward_signature
-    success: Callable[[EpisodeEnd], Any]
+    success: Any  # compiled success(i, m, b, cfg, work), or a Python rule of the EpisodeEnd
     env_id: str
     max_episode_steps: int
     defaults: Mapping[str, Any] = field(default_factory=dict)
@@ -102,6 +106,10 @@ class TaskSpec:
                 or self.max_episode_steps < 1:
             raise ValueError(f"task {self.name!r}: max_episode_steps must be an integer >= 1, "
                              f"got {self.max_episode_steps!r}")
+        if not callable(self.success):
+            raise ValueError(f"task {self.name!r}: success must be a compiled function "
+                             f"success(i, m, b, cfg, work) or a Python function of the "
+                             f"EpisodeEnd, got {self.success!r}")
         for fn, what in ((self.reward, "reward"), (self.start, "start")):
             if fn is not None and not hasattr(fn, "py_func"):
                 raise ValueError(f"task {self.name!r}: {what} must be a numba-compiled function "
@@ -113,6 +121,11 @@ class TaskSpec:
     def value(self) -> str:
         """The task's name (as an enum member's value)."""
         return self.name
+
+    @property
+    def compiled_success(self) -> bool:
+        """Whether the success rule is compiled (evaluated in the step) rather than Python."""
+        return hasattr(self.success, "py_func")
 
     @property
     def step_terms(self) -> tuple[Term, ...]:
@@ -143,7 +156,7 @@ def _fingerprint(spec: TaskSpec) -> str:
     their compiled code's cache key, so that editing a task recompiles the steps that inline it."""
     h = hashlib.sha256(spec.name.encode())
     seen = set()
-    for fn in (spec.reward, spec.start):
+    for fn in (spec.reward, spec.start, spec.success if spec.compiled_success else None):
         if fn is None:
             continue
         mod = sys.modules.get(fn.py_func.__module__)
@@ -166,5 +179,8 @@ def reward_signature() -> str:
         "(the state b[i, S.*] after the step), cfg the per-row settings (kkgym.envs.layout.Cfg), "
         "work the task's own per-row state (N, spec.work). "
         "start(i, m, b, cfg, work) -> None: set up row i's work columns at an episode's start (m: "
-        "the Motion of the initial state)."
+        "the Motion of the initial state). "
+        "success(i, m, b, cfg, work) -> bool, if the success rule is compiled: whether row i's "
+        "episode met the task's objective, given its state after the step that ended it (m: the "
+        "Motion after that step)."
     )

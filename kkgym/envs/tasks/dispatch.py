@@ -2,10 +2,11 @@
 
 A :class:`~kkgym.envs.tasks.base.TaskSpec` passed to a compiled function is typed as a
 :class:`TaskType` keyed by the task's name and fingerprint, so numba compiles (and caches) one
-specialization of the step per task, with the task's ``reward`` and ``start`` inlined through
-:func:`task_reward` and :func:`task_start`: a process compiles only the tasks it runs, and a task
-edited or added later gets its own compiled step. These are numba's extension API (``typeof_impl``,
-``overload``); the value passed carries no data.
+specialization of the step per task, with the task's ``reward``, ``start`` and compiled
+``success`` inlined through :func:`task_reward`, :func:`task_start` and :func:`task_success`: a
+process compiles only the tasks it runs, and a task edited or added later gets its own compiled
+step. These are numba's extension API (``typeof_impl``, ``overload``); the value passed carries no
+data.
 """
 
 from __future__ import annotations
@@ -61,6 +62,17 @@ def task_start(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, work: Any) -> N
     raise NotImplementedError("task_start is called from compiled code only")
 
 
+def task_success(task: TaskSpec, i: int, m: Any, b: Any, cfg: Any, work: Any) -> bool:
+    """The task's success rule after row i's step, if the rule is compiled; False for a Python
+    rule, which the env evaluates itself (compiled code only).
+
+    Args:
+        task: the task (a TaskSpec, typed as its TaskType).
+        i, m, b, cfg, work: the success rule's (kkgym.envs.tasks.base.TaskSpec).
+    """
+    raise NotImplementedError("task_success is called from compiled code only")
+
+
 @overload(task_reward, inline="always")
 def _task_reward(task: Any, i: Any, m: Any, b: Any, cfg: Any, w: Any, work: Any,
                  terms: Any) -> Any:
@@ -91,5 +103,25 @@ def _task_start(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> Any:
 
     def impl(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> None:
         fn(i, m, b, cfg, work)
+
+    return impl
+
+
+@overload(task_success, inline="always")
+def _task_success(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> Any:
+    """The implementation of :func:`task_success` for these argument types (numba types; the same
+    arguments): a call of the task's compiled success rule, or False."""
+    if not isinstance(task, TaskType):
+        return None
+    spec = _spec(task)
+    if not spec.compiled_success:
+        def never(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> bool:
+            return False
+
+        return never
+    fn = spec.success
+
+    def impl(task: Any, i: Any, m: Any, b: Any, cfg: Any, work: Any) -> bool:
+        return bool(fn(i, m, b, cfg, work))
 
     return impl

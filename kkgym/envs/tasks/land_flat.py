@@ -22,7 +22,7 @@ from typing import Any
 
 from kkgym._jit import jit_inline
 from kkgym.envs.layout import Cfg
-from kkgym.envs.tasks.base import EpisodeEnd, TaskSpec, Term
+from kkgym.envs.tasks.base import TaskSpec, Term
 from kkgym.physics.state import S
 
 
@@ -55,19 +55,19 @@ def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> N
     terms[i, T.RATE] = -w[T.RATE] * w12 * dt
     terms[i, T.EFFORT] = -w[T.EFFORT] * m.effort * dt
     r_term = 0.0
-    if m.landed:
+    if success(i, m, b, cfg, work):
+        r_term = w[T.TERMINAL]
+    elif m.landed:
+        # Worse the further from flat: -bonus at edge-on.
         st = cfg[i, Cfg.SUCCESS_TILT]
-        if m.tilt <= st:
-            r_term = w[T.TERMINAL]
-        else:
-            # Worse the further from flat: -bonus at edge-on.
-            r_term = -w[T.TERMINAL] * (m.tilt - st) / (0.5 * math.pi - st)
+        r_term = -w[T.TERMINAL] * (m.tilt - st) / (0.5 * math.pi - st)
     terms[i, T.TERMINAL] = r_term
 
 
-def success(end: EpisodeEnd) -> Any:
-    """Landed, flat within ``success_tilt_deg``."""
-    return end.landed & (end.tilt_deg <= end.config.success_tilt_deg)
+@jit_inline
+def success(i: int, m: Any, b: Any, cfg: Any, work: Any) -> bool:
+    """Landed, flat within ``success_tilt_deg`` (the arguments are the reward's)."""
+    return m.landed and m.tilt <= cfg[i, Cfg.SUCCESS_TILT]
 
 
 SPEC = TaskSpec(
