@@ -1,13 +1,15 @@
-"""Benchmark b's 1024-env step of this checkout against another git ref, in alternating blocks.
+"""Benchmark b's 1024-env step (or a's single-env step, or c's kernel step) of this checkout
+against another git ref, in alternating blocks.
 
-    python benchmarks/pingpong.py --base da4aac7 [--new REF] [--pairs 8] [--blocks 60] [--steps 100]
+    python benchmarks/pingpong.py --base da4aac7 [--bench a|b|c] [--new REF] [--pairs 8] [--blocks 60]
 
 compare_refs.py times each figure in a fresh process, seconds apart; on a shared virtual machine
 the speed changes by tens of percent within seconds, and a whole process can run slow, so its
 paired ratios spread from 0.6 to 1.6 and a 5 % question stays open. Here each tree runs in a
 long-lived worker process (its own kkgym, its own numba cache, warmed before timing), and the two
 workers take turns: a block of ``--steps`` steps of ``gym.make_vec("FallingTorus-v0", 1024)``
-(env_speed.py b's env, actions and warm-up) in one, then a block in the other, in the order
+(env_speed.py b's env, actions and warm-up; with ``--bench a``, steps of a's single env, reset
+when an episode ends; with ``--bench c``, control steps of c's kernel call on one state) in one, then a block in the other, in the order
 ABBA BAAB ..., the idle worker blocked on a pipe meanwhile. Adjacent blocks are a few
 milliseconds apart, so a change of the machine's speed falls on both. The block pairs give a
 speed ratio new / base per block; each worker pair gives the median of its blocks' ratios; and
@@ -37,15 +39,9 @@ WORKER = r"""
 import json, sys, time
 sys.path.insert(0, {tree!r})
 import numpy as np
-import gymnasium as gym
 import kkgym
 assert kkgym.__file__.startswith({tree!r}), kkgym.__file__
-n = 1024
-env = gym.make_vec("FallingTorus-v0", num_envs=n)
-env.reset(seed=0)
-a = np.random.default_rng(0).uniform(-1, 1, (n, 3)).astype(np.float32)
-for _ in range(20):
-    env.step(a)
+{setup}
 print("ready", flush=True)
 for line in sys.stdin:
     steps = int(line)
@@ -53,17 +49,54 @@ for line in sys.stdin:
         break
     t0 = time.perf_counter()
     for _ in range(steps):
-        env.step(a)
+        {step}
     print(json.dumps((time.perf_counter() - t0) / steps), flush=True)
 """
 
+#: Per benchmark: the worker's setup (env_speed.py's, warmed up), the statement a step times, the
+#: default steps per block (a block of ~50-100 ms), and what a step is.
+BENCHES = {
+    "a": (r"""
+import gymnasium as gym
+env = gym.make("FallingTorus-v0")
+env.reset(seed=0)
+acts = np.random.default_rng(0).uniform(-1, 1, (4096, 3)).astype(np.float32)
+for a in acts[:200]:
+    if any(env.step(a)[2:4]):
+        env.reset()
+""", "if any(env.step(acts[_ % 4096])[2:4]): env.reset()", 20_000, "single-env step"),
+    "b": (r"""
+import gymnasium as gym
+n = 1024
+env = gym.make_vec("FallingTorus-v0", num_envs=n)
+env.reset(seed=0)
+a = np.random.default_rng(0).uniform(-1, 1, (n, 3)).astype(np.float32)
+for _ in range(20):
+    env.step(a)
+""", "env.step(a)", 100, "1024-env step"),
+    "c": (r"""
+from kkgym.envs.config import EnvConfig
+from kkgym.physics import TorusParams, kernel, make_state, quat_from_tilt
+from kkgym.physics.simulate import make_buffer
+u = np.array([6e-6, -4e-6, 2e-6])
+y0 = make_state((0.01, -0.02, -0.1), (0.8, -0.5, 3.0), quat_from_tilt(0.6, 0.3), (0, 0, 1.0))
+h, nsub = EnvConfig().control_dt / EnvConfig().substeps, EnvConfig().substeps
+step = kernel.fast_advance()
+buf = make_buffer(TorusParams(), y0, torque=u)
+for _ in range(20000):
+    step(buf, h, nsub, False)
+""", "step(buf, h, nsub, False)", 60_000, "control step of kernel.fast_advance"),
+}
+
 
 class Worker:
-    """One tree's vector env in its own process, stepping a block when told."""
+    """One tree's benchmark (BENCHES) in its own process, stepping a block when told."""
 
-    def __init__(self, tree: Path, cache: Path) -> None:
+    def __init__(self, tree: Path, cache: Path, bench: str = "b") -> None:
         env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), KKGYM_CACHE_DIR=str(cache))
-        self.p = subprocess.Popen([sys.executable, "-c", WORKER.format(tree=str(tree))],
+        setup, step = BENCHES[bench][:2]
+        code = WORKER.format(tree=str(tree), setup=setup, step=step)
+        self.p = subprocess.Popen([sys.executable, "-c", code],
                                   cwd=str(tree), env=env, stdin=subprocess.PIPE,
                                   stdout=subprocess.PIPE, text=True)
         assert self.p.stdout is not None and self.p.stdin is not None
@@ -84,9 +117,9 @@ class Worker:
 
 
 def one_pair(trees: dict[str, Path], caches: dict[str, Path], blocks: int,
-             steps: int) -> dict[str, list[float]]:
+             steps: int, bench: str = "b") -> dict[str, list[float]]:
     """Block times of both trees, alternating ABBA BAAB ... in fresh workers."""
-    workers = {k: Worker(trees[k], caches[k]) for k in trees}
+    workers = {k: Worker(trees[k], caches[k], bench) for k in trees}
     times: dict[str, list[float]] = {k: [] for k in trees}
     try:
         for i in range(blocks):
@@ -108,12 +141,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     help="git ref to measure instead of this checkout (to find which commit changed it)")
     ap.add_argument("--pairs", type=int, default=8, help="fresh worker pairs (default 8)")
     ap.add_argument("--blocks", type=int, default=60, help="blocks per tree and pair (default 60)")
-    ap.add_argument("--steps", type=int, default=100, help="steps per block (default 100)")
+    ap.add_argument("--bench", choices=sorted(BENCHES), default="b",
+                    help="env_speed.py's benchmark a (the single-env step), b (the 1024-env step, "
+                         "default) or c (the kernel's control step of one state)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="steps per block (default 20000 for a, 100 for b, 60000 for c)")
     ap.add_argument("--out", type=Path, default=None, help="write the block times here (JSON)")
     ap.add_argument("--keep", type=Path, default=None,
                     help="keep the exported trees and their caches in this folder, one per commit, "
                          "and reuse them in later runs (a run then starts warm)")
     args = ap.parse_args(argv)
+    if args.steps is None:
+        args.steps = BENCHES[args.bench][2]
     for name in ("pairs", "blocks", "steps"):
         if getattr(args, name) < 1:
             ap.error(f"--{name}={getattr(args, name)} is out of range: it must be at least 1")
@@ -132,26 +171,27 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                  "new": ROOT if args.new is None else tree_of(args.new)}
         caches = {k: t / f"cache-{trees[k].name}" for k in trees}
         for k in trees:  # compile once, untimed
-            Worker(trees[k], caches[k]).close()
+            Worker(trees[k], caches[k], args.bench).close()
         t0 = time.perf_counter()
         runs = []
         for p in range(args.pairs):
-            runs.append(one_pair(trees, caches, args.blocks, args.steps))
+            runs.append(one_pair(trees, caches, args.blocks, args.steps, args.bench))
             print(f"pair {p + 1}/{args.pairs} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     per_pair = [statistics.median(o / n for o, n in zip(r["base"], r["new"], strict=True))
                 for r in runs]
     every = [o / n for r in runs for o, n in zip(r["base"], r["new"], strict=True)]
+    what = BENCHES[args.bench][3]
     print(f"new = {args.new or ROOT}, base = {args.base_dir or args.base}; {args.pairs} worker pairs, "
-          f"{args.blocks} alternating blocks of {args.steps} steps of 1024 envs each")
+          f"{args.blocks} alternating blocks of {args.steps} steps each ({what})")
     print("speed new/base per pair (median of its block ratios): "
           + " ".join(f"{x:.3f}" for x in per_pair))
     ci = interval_text(per_pair)
-    print(f"b. speed new/base: median over pairs {statistics.median(per_pair):.3f} [{ci}"
+    print(f"{args.bench}. speed new/base: median over pairs {statistics.median(per_pair):.3f} [{ci}"
           f"min {min(per_pair):.3f}, max {max(per_pair):.3f}]; median over all "
           f"{len(every)} blocks {statistics.median(every):.3f}")
     for k in ("base", "new"):
         ts = [x for r in runs for x in r[k]]
-        print(f"   {k}: us per step, min {min(ts) * 1e6:.0f}, median {statistics.median(ts) * 1e6:.0f}")
+        print(f"   {k}: us per step, min {min(ts) * 1e6:.4g}, median {statistics.median(ts) * 1e6:.4g}")
     if args.out is not None:
         args.out.write_text(json.dumps(runs))
     return {"per_pair": per_pair, "blocks": every}

@@ -1,4 +1,4 @@
-"""The statistics benchmarks/compare_refs.py reports its speed ratios with."""
+"""The statistics benchmarks/compare_refs.py reports its speed ratios with, and pingpong.py's workers."""
 
 from __future__ import annotations
 
@@ -50,3 +50,30 @@ def test_interval_text_gives_the_interval_only_where_there_is_one() -> None:
     xs = [float(x) for x in range(1, 16)]
     assert interval_text(xs) == "95 % CI {:.3f}-{:.3f}, ".format(*median_interval(xs))
     assert interval_text(xs[:5]) == ""
+
+
+def test_every_pingpong_benchmark_is_a_worker_that_parses() -> None:
+    from pingpong import BENCHES, WORKER
+
+    assert set(BENCHES) == {"a", "b", "c"}
+    for setup, step, steps, _ in BENCHES.values():
+        compile(WORKER.format(tree="/x", setup=setup, step=step), "<worker>", "exec")
+        assert steps >= 1
+
+
+@pytest.mark.parametrize("bench", ["a", "c"])
+def test_a_pingpong_worker_times_blocks_of_this_checkout(bench: str) -> None:
+    from compare_refs import ROOT
+    from pingpong import Worker
+
+    from kkgym._jit import cache_folder
+
+    folder = cache_folder()
+    if folder is None:
+        pytest.skip("caching is off on this machine")
+    w = Worker(ROOT, folder.parent, bench)  # the tests' own cache: warm, or filled for them
+    try:
+        times = [w.block(5) for _ in range(3)]
+    finally:
+        w.close()
+    assert all(0.0 < t < 1.0 for t in times), times  # seconds per step
