@@ -9,8 +9,8 @@ paired ratios spread from 0.6 to 1.6 and a 5 % question stays open. Here each tr
 long-lived worker process (its own kkgym, its own numba cache, warmed before timing), and the two
 workers take turns: a block of ``--steps`` steps of ``gym.make_vec("FallingTorus-v0", 1024)``
 (env_speed.py b's env, actions and warm-up; with ``--bench a``, steps of a's single env, reset
-when an episode ends; with ``--bench c``, control steps of c's kernel call on one state) in one, then a block in the other, in the order
-ABBA BAAB ..., the idle worker blocked on a pipe meanwhile. Adjacent blocks are a few
+when an episode ends; with ``--bench c``, control steps of c's kernel call on one state) in one,
+then a block in the other, in the order ABBA BAAB ..., the idle worker blocked on a pipe meanwhile. Adjacent blocks are a few
 milliseconds apart, so a change of the machine's speed falls on both. The block pairs give a
 speed ratio new / base per block; each worker pair gives the median of its blocks' ratios; and
 ``--pairs`` fresh worker pairs (new processes, new memory layout) give the figure printed: the
