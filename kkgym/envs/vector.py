@@ -117,8 +117,10 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         # The info block's rows TILT_DEG.. are the per-step keys, one each (zipped at every step).
         if len(self._step_keys) != Info.TERMS + self._engine.n_terms - Info.TILT_DEG:
             raise RuntimeError(f"the info block's per-step rows do not match {self._step_keys}")
-        # The EpisodeEnd is built only for a Python success rule or end-of-episode terms.
-        self._python_end = not task.compiled_success or bool(task.end_terms)
+        # Read once here, not at every step: whether success is the step's flag; and the
+        # EpisodeEnd is built only for a Python success rule or end-of-episode terms.
+        self._compiled_success = task.compiled_success
+        self._python_end = not self._compiled_success or bool(task.end_terms)
         self._end_terms = tuple(("reward_" + t.name, self._engine.weights[t.name])
                                 for t in task.end_terms)
         ones = np.ones(self.num_envs, dtype=bool)
@@ -287,7 +289,7 @@ class FallingTorusVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
                 infos["_regime"] = done.copy()
             if self._python_end:
                 self._end = EpisodeEnd(landed, block[_TILT_DEG], block[_TIME], regimes, self.config)
-            if self._task.compiled_success:
+            if self._compiled_success:
                 success = flags[_SUCCESS]  # the step's, where rows ended
             else:
                 success = np.asarray(self._task.success(self._end), dtype=bool) & done
