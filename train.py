@@ -6,7 +6,7 @@
 
 Read top to bottom: the arguments (a dataclass, one docstring per field), atomic files and
 checkpoints, the training callback that checkpoints and stops on SIGINT/SIGTERM, then :func:`main`.
-Hyperparameters come from RL Baselines3 Zoo-format YAML files (``agents/hyperparams/{algo}.yml``,
+Hyperparameters come from RL Baselines3 Zoo-format YAML files (``kkgym/training/hyperparams/{algo}.yml``,
 keyed by env id), so ``python -m rl_zoo3.train`` can use the same files.
 
 A run folder ``runs/{env}__{algo}__{seed}__{timestamp}/`` holds ``args.json``, ``status.json``,
@@ -83,7 +83,7 @@ class Args:
     tensorboard: bool = True
     """write TensorBoard logs to RUN_DIR/tb"""
     hyperparams: str | None = None
-    """zoo-format YAML file of hyperparameters (default: agents/hyperparams/{algo}.yml)"""
+    """zoo-format YAML file of hyperparameters (default: kkgym/training/hyperparams/{algo}.yml)"""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """JSON object of environment arguments, e.g. '{"disturbance": 0.0}' (over the file's env_kwargs)"""
     threads: int = 1
@@ -121,8 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
 #: ``python train.py --backend rllib --help``).
 OTHER_MODES = """other modes:
   --sweep FILE [--num-samples N] [--address ADDR] ...
-                        a Ray Tune sweep of train.py runs (agents.sweep; the scale extra)
-  --backend rllib ...   PPO on RLlib instead of stable-baselines3 (agents.rllib; the scale extra)"""
+                        a Ray Tune sweep of train.py runs (kkgym.training.sweep; the scale extra)
+  --backend rllib ...   PPO on RLlib instead of stable-baselines3 (kkgym.training.rllib; the scale extra)"""
 
 
 def build_parser_for(cls: type, prog: str, description: str,
@@ -490,15 +490,17 @@ def _status(run_dir: Path, state: str, **kw: Any) -> None:
     atomic_write_json(run_dir / "status.json", {"state": state, "pid": os.getpid(), **kw})
 
 
-def _init_from(model: Any, vecnorm: Any, path: Path, algo: Any, common: Any) -> None:
+def _init_from(model: Any, vecnorm: Any, path: Path, algo: Any) -> None:
     """Copy the policy weights of the model at ``path`` into ``model``, and the observation
     statistics of the VecNormalize file beside it (``<stem>.vecnormalize.pkl`` or
     ``vecnormalize.pkl``) into ``vecnorm``. The reward statistics are not copied: the source may
     have been trained on another task, whose returns have another scale."""
+    from kkgym.control import models
+
     if not path.is_file():
         raise TrainError(f"--init-from: no such model file {path}")
     try:
-        src = common.load_sb3_model(algo, path)
+        src = models.load_sb3_model(algo, path)
         model.policy.load_state_dict(src.policy.state_dict())
     except Exception as err:
         raise TrainError(f"--init-from: cannot load {path} into this model: {err!r}") from None
@@ -517,7 +519,7 @@ def _init_from(model: Any, vecnorm: Any, path: Path, algo: Any, common: Any) -> 
 #: ``on_event(kind, record)`` of :func:`main`: kind ``"evaluation"`` after each periodic evaluation
 #: (record: ``num_timesteps``, ``success_rate`` (None without one), ``mean_reward``,
 #: ``wall_time_s``, ``run_dir``) and ``"checkpoint"`` after each checkpoint (``num_timesteps``,
-#: ``checkpoint``: its JSON, ``run_dir``). A Ray Tune trial reports through it (agents.sweep).
+#: ``checkpoint``: its JSON, ``run_dir``). A Ray Tune trial reports through it (kkgym.training.sweep).
 EventHook = Callable[[str, dict[str, Any]], None]
 
 
@@ -539,18 +541,19 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from kkgym.agents import common
-    from kkgym.agents.evaluate import TASK_HEURISTICS, evaluate_controllers, make_controller, task_of
+    from kkgym.control import env_ids, models
+    from kkgym.control.evaluate import TASK_HEURISTICS, evaluate_controllers, make_controller, task_of
+    from kkgym.training import zoo_format
 
     try:
-        algo = common.parse_algo(args.algo)
-        common.check_env_id(args.env)
-        hp_file = Path(args.hyperparams) if args.hyperparams else common.default_hyperparams_file(
+        algo = models.parse_algo(args.algo)
+        env_ids.check_env_id(args.env)
+        hp_file = Path(args.hyperparams) if args.hyperparams else zoo_format.default_hyperparams_file(
             algo)
         if resumed:  # the hyperparameters recorded at the start, whatever the file says now
-            hp = common.parse_hyperparams(saved["hyperparams"], algo, f"{run_dir}/args.json")
+            hp = zoo_format.parse_hyperparams(saved["hyperparams"], algo, f"{run_dir}/args.json")
         else:
-            hp = common.load_hyperparams(hp_file, args.env, algo)
+            hp = zoo_format.load_hyperparams(hp_file, args.env, algo)
     except (ValueError, KeyError) as err:
         raise TrainError(str(err)) from None
     n_envs = int(args.n_envs or hp.n_envs)
@@ -579,7 +582,7 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
     # Seeds everywhere; a resumed session gets fresh but reproducible episodes.
     seed = args.seed + start_steps
     set_random_seed(seed)
-    venv = common.keep_torch_threads(common.make_sb3_env(args.env, n_envs, seed, env_kwargs),
+    venv = env_ids.keep_torch_threads(env_ids.make_sb3_env(args.env, n_envs, seed, env_kwargs),
                                      max(1, args.threads))
     venv = VecMonitor(venv, str(run_dir / "monitor" / f"train_{start_steps:010d}.monitor.csv"),
                       info_keywords=("is_success",))
@@ -601,14 +604,14 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
     if ckpt is None:
         kwargs = dict(hp.algo_kwargs)
         if hp.action_noise is not None:
-            kwargs["action_noise"] = common.make_action_noise(hp.action_noise)
+            kwargs["action_noise"] = zoo_format.make_action_noise(hp.action_noise)
         model = algo.sb3_class()(hp.policy, train_env, seed=seed, device="cpu", verbose=args.verbose,
                                  tensorboard_log=tb, **kwargs)
         if args.init_from:
-            _init_from(model, vecnorm, Path(args.init_from), algo, common)
+            _init_from(model, vecnorm, Path(args.init_from), algo)
     else:
         try:
-            model = common.load_sb3_model(algo, ckpt.model, env=train_env, seed=seed,
+            model = models.load_sb3_model(algo, ckpt.model, env=train_env, seed=seed,
                                           tensorboard_log=tb, verbose=args.verbose)
         except ValueError as err:
             raise TrainError(str(err)) from None
@@ -683,7 +686,7 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
     callbacks = [control]
     eval_env: Any = None
     if args.eval_freq > 0 and args.eval_episodes > 0:
-        eval_env = VecMonitor(common.keep_torch_threads(common.make_sb3_env(
+        eval_env = VecMonitor(env_ids.keep_torch_threads(env_ids.make_sb3_env(
             args.env, min(args.eval_episodes, 16), None, env_kwargs), max(1, args.threads)))
         if vecnorm is not None:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
@@ -719,7 +722,7 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
     meta = checkpoint()
     model_path = atomic_write(run_dir / "model.zip", model.save)
     if vecnorm is not None:
-        atomic_write(run_dir / common.VECNORMALIZE_FILE, lambda f: pickle.dump(vecnorm, f))
+        atomic_write(run_dir / models.VECNORMALIZE_FILE, lambda f: pickle.dump(vecnorm, f))
     train_wall = wall()
     _status(run_dir, "finished", num_timesteps=int(model.num_timesteps), total_timesteps=total,
             wall_time_s=train_wall)
@@ -733,10 +736,10 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
         if args.compare:
             for spec in TASK_HEURISTICS.get(task_of(args.env, env_kwargs), ("zero",)):
                 ctrls[spec] = make_controller(spec, args.env, args.seed, env_kwargs)
-        ctrls[f"{algo.value} (this run)"] = common.SB3Controller(
+        ctrls[f"{algo.value} (this run)"] = models.SB3Controller(
             model, vecnorm, algo.value, torch_threads=max(1, args.threads))
         if best and best["num_timesteps"] != int(model.num_timesteps):
-            best_ctrl = common.SB3Controller.load(algo.value, run_dir / BEST_MODEL_ZIP)
+            best_ctrl = models.SB3Controller.load(algo.value, run_dir / BEST_MODEL_ZIP)
             best_ctrl.torch_threads = max(1, args.threads)
             ctrls[f"{algo.value} (best, {best['num_timesteps']} steps)"] = best_ctrl
         ev = evaluate_controllers(ctrls, args.env, args.final_eval_episodes, args.seed,
@@ -756,11 +759,11 @@ def cli(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     mode = other_mode(argv)
     if mode == "sweep":
-        from agents.sweep import cli as sweep_cli
+        from kkgym.training.sweep import cli as sweep_cli
 
         return sweep_cli(argv)
     if mode == "rllib":
-        from agents.rllib import cli as rllib_cli
+        from kkgym.training.rllib import cli as rllib_cli
 
         return rllib_cli(_without_backend(argv))
     try:

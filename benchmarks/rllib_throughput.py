@@ -4,7 +4,7 @@
 
 The same task (FallingTorus-v0), the same 64 tori in all (SB3: one FallingTorusSB3VecEnv of 64;
 RLlib: 1 runner of 64, or 2 runners of 32, each a FallingTorusVectorEnv), the same network (two
-64-unit tanh layers) and 4096 steps per PPO update (agents/hyperparams/ppo.yml and
+64-unit tanh layers) and 4096 steps per PPO update (kkgym/training/hyperparams/ppo.yml and
 rllib_ppo.yml), measured in one process one after the other:
 
 - **rollout** env-steps/s: steps collected over the time spent collecting them. SB3: between its
@@ -45,14 +45,15 @@ def sb3_throughput(iterations: int) -> dict[str, float]:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents import common
+    from kkgym.control import env_ids, models
+    from kkgym.training import zoo_format
 
     torch.set_num_threads(1)
-    hp = common.load_hyperparams(common.default_hyperparams_file(common.Algo.PPO), ENV,
-                                 common.Algo.PPO)
-    venv = VecNormalize(common.keep_torch_threads(common.make_sb3_env(ENV, TOTAL_ENVS, 0)),
+    hp = zoo_format.load_hyperparams(zoo_format.default_hyperparams_file(models.Algo.PPO), ENV,
+                                 models.Algo.PPO)
+    venv = VecNormalize(env_ids.keep_torch_threads(env_ids.make_sb3_env(ENV, TOTAL_ENVS, 0)),
                         gamma=hp.algo_kwargs["gamma"], **(hp.normalize or {}))
-    model = common.Algo.PPO.sb3_class()(hp.policy, venv, seed=0, device="cpu", verbose=0,
+    model = models.Algo.PPO.sb3_class()(hp.policy, venv, seed=0, device="cpu", verbose=0,
                                         **hp.algo_kwargs)
 
     class Timer(BaseCallback):
@@ -86,7 +87,7 @@ def rllib_throughput(num_env_runners: int, iterations: int) -> dict[str, float]:
     import torch
     from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 
-    from agents import rllib as R
+    from kkgym.training import rllib as R
 
     torch.set_num_threads(1)
     hp = R.load_rllib_hyperparams(R.HYPERPARAMS_FILE, ENV)
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import stable_baselines3
     from env_speed import machine
 
-    from agents.cluster import ray_session
+    from kkgym.training.cluster import ray_session
 
     load_before = " ".join(f"{x:.1f}" for x in os.getloadavg())
     sb3: list[dict[str, float]] = []

@@ -39,8 +39,9 @@ DEFAULT_WIDTH = 480
 def resolve_policy(spec: str, env_id: str, algo: str = "ppo", seed: int = 0) -> tuple[str, Any]:
     """(label, controller) for a ``--policy`` spec (see the module docstring); ValueError for an
     unknown ``env_id`` or spec."""
-    from kkgym.agents.common import Algo, SB3Controller, check_env_id
-    from kkgym.agents.evaluate import make_controller
+    from kkgym.control.env_ids import check_env_id
+    from kkgym.control.evaluate import make_controller
+    from kkgym.control.models import Algo, SB3Controller
 
     check_env_id(env_id)
 
@@ -175,7 +176,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import kkgym
-    from kkgym.agents.heuristics import Heuristic
+    from kkgym.control.heuristics import Heuristic
 
     print("environment ids:")
     for env_id, (kwargs, steps) in kkgym.ENV_IDS.items():
@@ -232,7 +233,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from kkgym.agents.evaluate import evaluate_controllers
+    from kkgym.control.evaluate import evaluate_controllers
 
     ctrls = dict(resolve_policy(s, args.env_id, args.algo, args.seed) for s in args.policy)
     ev = evaluate_controllers(ctrls, args.env_id, args.episodes, args.seed, verbose=False)

@@ -7,7 +7,7 @@ in the Zoo's folder layout.
 and ``subproc``). Importing this module sets it to :func:`native_vec_env`, so
 
     python -m rl_zoo3.train --algo ppo --env FallingTorus-v0 --gym-packages kkgym.zoo \\
-        --conf-file kkgym/agents/hyperparams/ppo.yml
+        --conf-file kkgym/training/hyperparams/ppo.yml
 
 steps all ``n_envs`` envs in one compiled call (``kkgym.sb3.FallingTorusSB3VecEnv``) instead of
 ``n_envs`` separate Python envs in a ``DummyVecEnv``. :func:`native_vec_env` makes one env with the
@@ -66,7 +66,7 @@ def native_vec_env(env_fns: Sequence[Callable[[], gym.Env]], **vec_env_kwargs: A
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    from kkgym.agents.common import NATIVE_VECTOR_ENTRY, keep_torch_threads
+    from kkgym.control.env_ids import NATIVE_VECTOR_ENTRY, keep_torch_threads
     from kkgym.sb3 import FallingTorusSB3VecEnv
 
     probe = env_fns[0]()
@@ -118,7 +118,7 @@ _trial_env = threading.local()
 
 def is_native(env_id: str | None) -> bool:
     """Whether kkgym's native vector env serves ``env_id`` (its registration's vector entry point)."""
-    from kkgym.agents.common import NATIVE_VECTOR_ENTRY
+    from kkgym.control.env_ids import NATIVE_VECTOR_ENTRY
 
     if env_id is None or env_id not in gym.registry:
         return False

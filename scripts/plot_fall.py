@@ -5,7 +5,7 @@ side by side. This also makes the README's picture.
     python scripts/plot_fall.py --env FallingTorus-v0 --controllers zero pd --seed 3 --out docs/img/fall.png
     python scripts/plot_fall.py --env FallingTorusZigzag-v0 --controllers zero zigzag_tilt --out zz.png
 
-Controllers are the heuristics of ``kkgym.agents.heuristics`` by name (with arguments, as in
+Controllers are the heuristics of ``kkgym.control.heuristics`` by name (with arguments, as in
 ``sinusoidal:amplitude=1,frequency_hz=0.5``), ``pretrained`` (the shipped PPO) or
 ``algo:path/to/model.zip``.
 """

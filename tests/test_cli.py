@@ -13,7 +13,7 @@ from kkgym import cli
 
 def test_list_names_every_id_policy_and_heuristic(capsys: pytest.CaptureFixture[str]) -> None:
     import kkgym
-    from kkgym.agents.heuristics import Heuristic
+    from kkgym.control.heuristics import Heuristic
 
     assert cli.main(["list"]) == 0
     out = capsys.readouterr().out

@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # train.py and agents/ live at the repo root, not in the package
 
 import train  # noqa: E402
-from agents import common  # noqa: E402
+from kkgym.control import models  # noqa: E402
+from kkgym.training import zoo_format  # noqa: E402
 
 pytest.importorskip("stable_baselines3")
 
@@ -65,7 +66,7 @@ def test_tiny_run_writes_a_loadable_model(tmp_path: Path, algo: str) -> None:
     assert (d / "tb").is_dir() == (algo == "ppo")
     if algo == "ppo":
         assert list((d / "evaluations").glob("*/evaluations.npz"))
-    model = common.Algo(algo).sb3_class().load(d / "model.zip", device="cpu")
+    model = models.Algo(algo).sb3_class().load(d / "model.zip", device="cpu")
     assert model.num_timesteps == r.num_timesteps
     ck = train.find_checkpoint(d)
     assert ck.num_timesteps == r.num_timesteps
@@ -75,7 +76,7 @@ def test_tiny_run_writes_a_loadable_model(tmp_path: Path, algo: str) -> None:
     ev = json.loads((d / "evaluation.json").read_text())
     assert ev["summaries"][0]["episodes"] == 2
     # the controller of the final table reloads from the run folder, with its statistics
-    ctrl = common.SB3Controller.load(algo, d / "model.zip")
+    ctrl = models.SB3Controller.load(algo, d / "model.zip")
     assert (ctrl.obs_normalizer is not None) == (algo in ("ppo", "a2c"))
 
 
@@ -162,8 +163,8 @@ def test_every_argument_is_documented() -> None:
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "a2c"])
 def test_shipped_hyperparameter_files_parse(algo: str) -> None:
-    a = common.Algo(algo)
-    hp = common.load_hyperparams(common.default_hyperparams_file(a), ENV, a)
+    a = models.Algo(algo)
+    hp = zoo_format.load_hyperparams(zoo_format.default_hyperparams_file(a), ENV, a)
     assert hp.n_envs >= 1 and hp.n_timesteps > 0 and hp.policy == "MlpPolicy"
     assert isinstance(hp.raw.get("policy_kwargs"), str)  # as zoo writes it
 
@@ -212,8 +213,8 @@ def test_init_from_starts_from_the_given_policy(tmp_path: Path) -> None:
     src = _run(tmp_path, "ppo", "src", "--no-tensorboard")
     r = _run(tmp_path, "ppo", "dst", "--no-tensorboard", "--init-from", str(src.run_dir / "model.zip"),
              learning_rate=0.0)
-    a = common.Algo("ppo").sb3_class().load(src.run_dir / "model.zip", device="cpu")
-    b = common.Algo("ppo").sb3_class().load(r.run_dir / "model.zip", device="cpu")
+    a = models.Algo("ppo").sb3_class().load(src.run_dir / "model.zip", device="cpu")
+    b = models.Algo("ppo").sb3_class().load(r.run_dir / "model.zip", device="cpu")
     sa, sb = a.policy.state_dict(), b.policy.state_dict()
     assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
     assert json.loads((r.run_dir / "args.json").read_text())["args"]["init_from"].endswith(
@@ -224,9 +225,9 @@ def test_init_from_starts_from_the_given_policy(tmp_path: Path) -> None:
 
 def test_best_model_is_kept_by_success_rate_with_its_statistics(tmp_path: Path) -> None:
     """With periodic evaluations, the run folder keeps the model of the best one (success rate,
-    then mean reward) and the VecNormalize statistics of that moment; agents.publish --best
+    then mean reward) and the VecNormalize statistics of that moment; kkgym.training.publish --best
     publishes it, recording the selection."""
-    from agents import publish
+    from kkgym.training import publish
 
     r = _run(tmp_path, "ppo", "run", "--no-tensorboard", "--eval-freq", "64", "--eval-episodes", "2")
     d = r.run_dir
@@ -241,9 +242,9 @@ def test_best_model_is_kept_by_success_rate_with_its_statistics(tmp_path: Path) 
     k = max(range(len(keys)), key=lambda j: (keys[j], -j))  # the first of the best
     assert best["num_timesteps"] == int(ev["timesteps"][k])
     assert (best["success_rate"], best["mean_reward"]) == pytest.approx(keys[k])
-    m = common.Algo("ppo").sb3_class().load(d / best["model"], device="cpu")
+    m = models.Algo("ppo").sb3_class().load(d / best["model"], device="cpu")
     assert m.num_timesteps == best["num_timesteps"]
-    ctrl = common.SB3Controller.load("ppo", d / best["model"])
+    ctrl = models.SB3Controller.load("ppo", d / best["model"])
     assert ctrl.obs_normalizer is not None
     entry = publish.publish(d, episodes=2, seed=0, dest=tmp_path / "pub", best=True)
     assert entry["training_steps"] == best["num_timesteps"]

@@ -79,7 +79,7 @@ def test_wheel_in_a_fresh_venv(tmp_path: Path) -> None:
     for p in (ROOT / "kkgym" / "pretrained").iterdir():
         if p.suffix in (".zip", ".pkl", ".md", ".json"):
             assert p.name in shipped, p.name
-    assert any(n.startswith("kkgym/agents/hyperparams/") and n.endswith(".yml") for n in names)
+    assert any(n.startswith("kkgym/training/hyperparams/") and n.endswith(".yml") for n in names)
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
     assert "kkgym = kkgym.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
 

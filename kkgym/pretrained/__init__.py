@@ -10,7 +10,7 @@ The files are package data of kkgym (this folder): ``{algo}-{env_id}.zip`` (a st
 loadable with plain ``PPO.load`` too), ``{algo}-{env_id}.vecnormalize.pkl`` (the observation
 statistics of training, applied by :func:`load`), ``{algo}-{env_id}.md`` (the model card, generated
 from ``manifest.json`` by :func:`write_cards`) and ``manifest.json`` (how each was trained and how it
-evaluates: written by ``python -m agents.publish`` in the checkout). Loading needs the ``train`` extra
+evaluates: written by ``python -m kkgym.training.publish`` in the checkout). Loading needs the ``train`` extra
 (``pip install "kkgym[train]"``: stable-baselines3 and torch).
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from kkgym.agents.common import SB3Controller
+    from kkgym.control.models import SB3Controller
 
 #: The folder of the shipped files.
 FOLDER = Path(__file__).resolve().parent
@@ -99,14 +99,14 @@ def find(env_id: str = "FallingTorus-v0", algo: str = "ppo") -> Policy:
 
 def load(env_id: str = "FallingTorus-v0", algo: str = "ppo") -> SB3Controller:
     """The shipped policy of ``env_id`` and ``algo`` as a controller
-    (:class:`kkgym.agents.common.SB3Controller`): ``predict(obs, state=None, episode_start=None,
+    (:class:`kkgym.control.models.SB3Controller`): ``predict(obs, state=None, episode_start=None,
     deterministic=True) -> (action, state)`` on raw observations (13,) or (N, 13), which it
     normalises with the training statistics; actions float32 in [-1, 1].
 
     Raises ValueError when nothing ships for that pair, ImportError naming the extra without
     stable-baselines3.
     """
-    from kkgym.agents.common import SB3Controller
+    from kkgym.control.models import SB3Controller
 
     p = find(env_id, algo)
     ctrl = SB3Controller.load(p.algo, p.model, vecnormalize=p.vecnormalize or False)
@@ -147,7 +147,7 @@ def _count(v: Any) -> str:
 
 def train_command(entry: Mapping[str, Any]) -> str:
     """The command that trained the policy: the manifest's ``train_command`` when
-    ``agents.publish`` recorded it, else the one its recorded arguments imply."""
+    ``kkgym.training.publish`` recorded it, else the one its recorded arguments imply."""
     if entry.get("train_command"):
         return str(entry["train_command"])
     cmd = f"python train.py --algo {entry['algo']} --env {entry['env_id']} --seed {entry['seed']}"
@@ -160,7 +160,7 @@ def train_command(entry: Mapping[str, Any]) -> str:
     if total and abs(total - planned) >= rollout:
         cmd += f" --total-timesteps {total}"
     # The best periodic evaluation depends on when and on how many episodes the run evaluated
-    # (recorded by agents.publish --best since 2026-12-17; train.py's defaults otherwise).
+    # (recorded by kkgym.training.publish --best since 2026-12-17; train.py's defaults otherwise).
     if sel.get("eval_freq") not in (None, _TRAIN_EVAL_FREQ):
         cmd += f" --eval-freq {sel['eval_freq']}"
     if sel.get("eval_episodes") not in (None, _TRAIN_EVAL_EPISODES):
@@ -179,7 +179,7 @@ _TRAIN_EVAL_EPISODES = 32
 def publish_command(entry: Mapping[str, Any]) -> str:
     """The command that published it (``--best``: the run's best periodic evaluation)."""
     best = " --best" if entry.get("selected") else ""
-    return f"python -m agents.publish{best} runs/{entry.get('run', '<run>')}"
+    return f"python -m kkgym.training.publish{best} runs/{entry.get('run', '<run>')}"
 
 
 def model_card(entry: Mapping[str, Any]) -> str:
@@ -241,7 +241,7 @@ def model_card(entry: Mapping[str, Any]) -> str:
         f"| env arguments | `{json.dumps(entry.get('env_kwargs') or {})}` (beyond the registration's) |",
         f"| run | `{entry.get('run', '-')}` |",
         "",
-        f"Hyperparameters (the `{env_id}` entry of `kkgym/agents/hyperparams/{algo}.yml` as it was "
+        f"Hyperparameters (the `{env_id}` entry of `kkgym/training/hyperparams/{algo}.yml` as it was "
         f"read):",
         "",
         "| key | value |",

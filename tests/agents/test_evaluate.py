@@ -1,4 +1,4 @@
-"""agents.evaluate: paired seeds, the vector runner against a single-env loop, tables and files."""
+"""kkgym.control.evaluate: paired seeds, the vector runner against a single-env loop, tables and files."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
 
 import kkgym  # noqa: F401
-from agents import evaluate as E
-from agents import heuristics as H
+from kkgym.control import evaluate as E
+from kkgym.control import heuristics as H
 
 
 def test_wilson_interval_known_values() -> None:

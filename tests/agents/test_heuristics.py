@@ -13,7 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
 
 import kkgym  # noqa: F401
-from agents import heuristics as H
+from kkgym.control import heuristics as H
 
 ALL = [
     H.ZeroTorque(),
@@ -107,7 +107,7 @@ def test_zero_torque_from_60_degrees_fails(seed: int) -> None:
 
 
 def test_pd_success_on_seeded_episodes() -> None:
-    from kkgym.agents.evaluate import run_episodes
+    from kkgym.control.evaluate import run_episodes
 
     eps = run_episodes(H.PDLeveler(), "FallingTorus-v0", 20, seed=0)
     assert sum(e.success for e in eps) >= 19
@@ -323,7 +323,7 @@ def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
     ChaoticTilt's Lorenz target ignores the torus, so its twins converge onto the same forced
     path (lambda ~ -0.7 /s, the glide's relaxation), although both paths are classified chaotic
     (test above)."""
-    from kkgym.agents.evaluate import measure_lyapunov
+    from kkgym.control.evaluate import measure_lyapunov
 
     env_id = "FallingTorusChaotic-v0"
     dt = gym.make(env_id).unwrapped.config.control_dt
@@ -336,7 +336,7 @@ def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
 def test_the_pd_leveler_is_a_stable_fixed_point_from_any_reset_option() -> None:
     """Twin runs from reset(options=...): a 20-degree tilt levelled by the PD law is a stable fixed
     point of the torus's closed loop, so its largest exponent is negative."""
-    from kkgym.agents.evaluate import lyapunov_env_factory
+    from kkgym.control.evaluate import lyapunov_env_factory
     from kkgym.regimes import lyapunov_exponents
 
     env_id = "FallingTorusChaotic-v0"
@@ -374,7 +374,7 @@ REGIME_CASES = [
 @pytest.mark.parametrize(("env_id", "spec", "regime"), REGIME_CASES,
                          ids=[f"{c[1]}-{c[2]}" for c in REGIME_CASES])
 def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: str) -> None:
-    from kkgym.agents.evaluate import make_controller, run_episodes
+    from kkgym.control.evaluate import make_controller, run_episodes
 
     eps = run_episodes(make_controller(spec, env_id), env_id, 16, seed=20_000)
     assert sum(e.regime == regime for e in eps) >= 15, [e.regime for e in eps]
@@ -382,7 +382,7 @@ def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: 
 
 @pytest.mark.parametrize("env_id", ["FallingTorusZigzag-v0", "FallingTorusChaotic-v0"])
 def test_zero_torque_rarely_gives_the_regime(env_id: str) -> None:
-    from kkgym.agents.evaluate import run_episodes, target_regime
+    from kkgym.control.evaluate import run_episodes, target_regime
 
     eps = run_episodes(H.ZeroTorque(), env_id, 16, seed=20_000)
     assert sum(e.regime == target_regime(env_id) for e in eps) <= 1, [e.regime for e in eps]

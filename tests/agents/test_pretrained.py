@@ -7,9 +7,9 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents.publish import TARGETS
-from kkgym.agents import evaluate as E
-from kkgym.agents.common import PRETRAINED_DIR, Algo, SB3Controller
+from kkgym.control import evaluate as E
+from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller
+from kkgym.training.publish import TARGETS
 
 MANIFEST = E.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
 #: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
@@ -22,7 +22,7 @@ def test_there_is_a_land_flat_ppo() -> None:
 
 
 def test_published_regime_policies_record_whether_they_meet_the_target() -> None:
-    """The manifest's own figures (200 held-out episodes, recorded by agents.publish) say whether
+    """The manifest's own figures (200 held-out episodes, recorded by kkgym.training.publish) say whether
     each policy reaches its task's target (issue #6's 90 % for the regime tasks; the verdicts
     of issue #14 are stricter than those the policies were selected with, so some do not), with
     the Lyapunov exponent on the regime tasks; zero torque, run here on the same first 30 seeds,
@@ -36,7 +36,7 @@ def test_published_regime_policies_record_whether_they_meet_the_target() -> None
     for p in regime:
         assert p["eval"]["lyapunov_episodes"] == 200, p["name"]
         if p["env_id"] in gym.registry:
-            from kkgym.agents.heuristics import ZeroTorque
+            from kkgym.control.heuristics import ZeroTorque
 
             eps = E.run_episodes(ZeroTorque(), p["env_id"], 30, seed=E.README_SEED)
             assert sum(e.success for e in eps) <= 3, p["name"]

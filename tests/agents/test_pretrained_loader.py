@@ -38,7 +38,7 @@ def test_load_normalises_observations_like_training() -> None:
     shipped VecNormalize statistics, and differ from the model on raw observations."""
     from stable_baselines3 import PPO
 
-    from kkgym.agents.common import load_vecnormalize_stats
+    from kkgym.control.models import load_vecnormalize_stats
 
     policy = P.load("FallingTorus-v0", algo="ppo")
     assert policy.name == "ppo (pretrained)"

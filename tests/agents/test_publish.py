@@ -1,4 +1,4 @@
-"""agents.publish refuses to replace a shipped policy without --force, after showing the shipped
+"""kkgym.training.publish refuses to replace a shipped policy without --force, after showing the shipped
 and the new evaluation side by side (issue 16: a publish silently replaced the shipped land-flat
 policy, 100 % -> 84.5 %)."""
 
@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import kkgym.pretrained as P
-from agents import publish
+from kkgym.training import publish
 
 EPISODES = 4
 

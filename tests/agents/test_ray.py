@@ -25,10 +25,11 @@ pytest.importorskip("optuna")
 pytest.importorskip("stable_baselines3")
 
 import train  # noqa: E402
-from agents import common  # noqa: E402
-from agents import rllib as R  # noqa: E402
-from agents import sweep as S  # noqa: E402
-from agents.cluster import cluster_address, ray_session  # noqa: E402
+from kkgym.control import models  # noqa: E402
+from kkgym.training import rllib as R  # noqa: E402
+from kkgym.training import sweep as S  # noqa: E402
+from kkgym.training import zoo_format  # noqa: E402
+from kkgym.training.cluster import cluster_address, ray_session  # noqa: E402
 
 # One local Ray at a time: under `pytest -n 2 --dist loadfile` (make test) the file runs in one
 # worker; the group keeps it so under --dist loadgroup too.
@@ -83,7 +84,7 @@ def test_sweep_file_errors_name_the_key(tmp_path: Path) -> None:
 def test_policy_kwargs_keywords_are_set_and_others_kept_as_written() -> None:
     text = "dict(net_arch=[64, 64], activation_fn=nn.ReLU, log_std_init=-1.0)"
     out = S.set_policy_kwargs(text, {"log_std_init": np.float64(-0.25), "ortho_init": False})
-    value = common._eval_policy_kwargs(out)
+    value = zoo_format._eval_policy_kwargs(out)
     import torch.nn as nn
 
     assert value == {"net_arch": [64, 64], "activation_fn": nn.ReLU, "log_std_init": -0.25,
@@ -177,7 +178,7 @@ def test_two_trial_sweep_writes_a_yaml_train_reads_back(tmp_path: Path, local_ra
     # the best trial's values, in a file that train.py and the zoo's parser read
     best = result.best
     assert best is not None
-    hp = common.load_hyperparams(result.best_yaml, ENV, common.Algo.PPO)
+    hp = zoo_format.load_hyperparams(result.best_yaml, ENV, models.Algo.PPO)
     assert hp.raw["learning_rate"] == pytest.approx(best["params"]["learning_rate"])
     assert hp.n_timesteps == 1024 and hp.algo_kwargs["policy_kwargs"]["net_arch"] == [8]
     assert hp.algo_kwargs["policy_kwargs"]["log_std_init"] == pytest.approx(
@@ -254,7 +255,7 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
                                                              local_ray: None) -> None:
     import yaml
 
-    from kkgym.agents.evaluate import evaluate_controllers
+    from kkgym.control.evaluate import evaluate_controllers
 
     hp = tmp_path / "rllib.yml"
     hp.write_text(yaml.safe_dump({ENV: {
@@ -286,7 +287,7 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
     assert np.all(np.abs(a) <= 1.0)
     # one observation is a batch of one (float32 matmuls of a batch of 5 and of 1 differ in the last bit)
     np.testing.assert_allclose(ctrl.predict(obs[0])[0], a[0], rtol=0, atol=1e-6)
-    # ... so agents.evaluate tables it by spec, beside a heuristic
+    # ... so kkgym.control.evaluate tables it by spec, beside a heuristic
     ev = evaluate_controllers(["pd", f"rllib:{res.run_dir}"], ENV, episodes=2, seed=3)
     assert [s.controller for s in ev.summaries] == ["pd", f"rllib:{res.run_dir.name}"]
     with pytest.raises(ValueError, match="not an RLlib algorithm checkpoint"):

@@ -22,7 +22,7 @@ import optuna
 import pandas as pd
 
 from kkgym import zoo
-from kkgym.agents.common import HYPERPARAMS_DIR
+from kkgym.training.zoo_format import HYPERPARAMS_DIR
 
 ENV_ID = "FallingTorus-v0"
 PPO_YAML = HYPERPARAMS_DIR / "ppo.yml"

@@ -50,7 +50,7 @@ def test_the_task_is_registered_everywhere_it_is_derived(steady: Any) -> None:
     assert gym.spec(ID).kwargs == {"task": "steady", "release_height": 0.5}
     assert gym.spec(ID).max_episode_steps == 800 and ID in kkgym.ENV_IDS
     assert dict(RewardWeights.for_task("steady")) == {"wobble": 1.0, "effort": 0.05, "quick": 5.0}
-    from agents.evaluate import TASK_HEURISTICS  # derived when agents.evaluate is imported
+    from kkgym.control.evaluate import TASK_HEURISTICS  # derived when the module is imported
 
     assert "land_flat" in TASK_HEURISTICS
     assert kkgym.envs.tasks.register_task(task) is task  # the same spec again: nothing to do

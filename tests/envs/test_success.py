@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import kkgym  # noqa: F401 (registers the ids)
-from kkgym.agents.evaluate import make_controller
+from kkgym.control.evaluate import make_controller
 
 #: env id -> (a controller that often succeeds, the task's regime or None for land-flat).
 CASES = {

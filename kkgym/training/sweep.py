@@ -1,10 +1,10 @@
 """Sweeps of train.py on Ray Tune: hyperparameter searches (Optuna, early stopping) and seed sweeps.
 
-    python train.py --sweep sweeps/ppo-land-flat.yml --num-samples 16      # a local Ray, all cores
-    python train.py --sweep sweeps/ppo-land-flat.yml --address auto        # a running cluster
-    python train.py --sweep sweeps/ppo-land-flat.yml --resume              # continue after a stop
+    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --num-samples 16  # a local Ray
+    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --address auto    # a cluster
+    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --resume   # after a stop
     python train.py --hyperparams runs/sweeps/ppo-land-flat/best.yml       # train the winner
-    python train.py --sweep sweeps/ppo-land-flat-seeds.yml \\
+    python train.py --sweep kkgym/training/sweeps/ppo-land-flat-seeds.yml \\
         --hyperparams runs/sweeps/ppo-land-flat/best.yml                   # 5 seeds, with a 95 % CI
 
 Every trial is one ``train.main`` run inside a Ray worker, with the trial's hyperparameters written
@@ -18,11 +18,12 @@ a finished trial carries the whole run folder (``model.zip``, ``evaluation.json`
 the best trial's hyperparameters are written as an RL-Zoo-format YAML (``best.yml``) that
 ``train.py --hyperparams`` and ``python -m rl_zoo3.train --conf-file`` read.
 
-A sweep file (YAML; ``sweeps/*.yml`` are examples)::
+A sweep file (YAML; ``kkgym/training/sweeps/*.yml`` are examples)::
 
     env: FallingTorus-v0
     algo: ppo
-    hyperparams: agents/hyperparams/ppo.yml   # the entry the trials start from (default per algo)
+    hyperparams: ../hyperparams/ppo.yml       # the entry the trials start from (default per algo);
+                                              # relative: to the working folder, else to this file
     train: {total_timesteps: 300000, eval_freq: 50000, eval_episodes: 32}   # train.py options
     metric: success_rate                      # or mean_reward; of the periodic evaluations
     mode: max
@@ -57,8 +58,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.cluster import REPO_ROOT, ray_session
-from kkgym.agents import common
+from kkgym import _files
+from kkgym.control import env_ids, models
+from kkgym.training import zoo_format
+from kkgym.training.cluster import ray_session
 
 #: Distributions of a search space entry: name -> number of arguments (None: a list of values).
 DISTRIBUTIONS: dict[str, int | None] = {
@@ -113,7 +116,7 @@ def _err(source: str, key: str, value: Any, valid: str) -> ValueError:
 def load_sweep(path: str | Path, overrides: Mapping[str, Any] | None = None) -> SweepSpec:
     """Read and check a sweep file; ``overrides`` (the command line's) replace its keys."""
     p = Path(path)
-    data = common.read_yaml(p, "sweep file")
+    data = _files.read_yaml(p, "sweep file")
     if not isinstance(data, dict):
         raise ValueError(f"sweep file {p} must be a mapping of keys, got {type(data).__name__}")
     data = {**data, **{k: v for k, v in (overrides or {}).items() if v is not None}}
@@ -127,15 +130,16 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
     if bad:
         raise ValueError(f"{source}: unknown key(s) {bad}; valid: {', '.join(SWEEP_KEYS)}")
     env = str(data.get("env", "FallingTorus-v0"))
-    common.check_env_id(env)
-    algo = common.parse_algo(str(data.get("algo", "ppo")))
+    env_ids.check_env_id(env)
+    algo = models.parse_algo(str(data.get("algo", "ppo")))
     hp_path = data.get("hyperparams")
     if hp_path is None:
-        hp_file = common.default_hyperparams_file(algo)
+        hp_file = zoo_format.default_hyperparams_file(algo)
     else:
         hp_file = Path(str(hp_path))
-        if not hp_file.is_absolute():  # relative to the working folder, else to the repository
-            hp_file = hp_file.resolve() if hp_file.exists() else (REPO_ROOT / hp_file)
+        if not hp_file.is_absolute():  # relative to the working folder, else to the sweep file
+            hp_file = hp_file.resolve() if hp_file.exists() or base_dir is None else (
+                base_dir / hp_file)
     import yaml
 
     try:
@@ -145,7 +149,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
     if not isinstance(entries, dict) or env not in entries:
         raise ValueError(f"{source}: hyperparameter file {hp_file} has no entry for {env!r}")
     base = dict(entries[env])
-    common.parse_hyperparams(base, algo, f"{hp_file}[{env}]")  # fail here, not in every trial
+    zoo_format.parse_hyperparams(base, algo, f"{hp_file}[{env}]")  # fail here, not in every trial
 
     train = dict(data.get("train") or {})
     bad = sorted(set(train) - set(TRAIN_KEYS))
@@ -177,7 +181,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
         if key.startswith("policy_kwargs."):
             if not isinstance(base.get("policy_kwargs", "dict()"), str):
                 raise ValueError(f"{source}: search.{key} needs policy_kwargs to be a string")
-        elif key in common.ZOO_UNSUPPORTED or key in ("policy", "env_kwargs"):
+        elif key in zoo_format.ZOO_UNSUPPORTED or key in ("policy", "env_kwargs"):
             raise _err(source, f"search.{key}", dist, "that key cannot be swept")
     sched = data.get("scheduler", {"type": "asha"})
     sched = {"type": sched} if isinstance(sched, str) else dict(sched or {"type": "none"})
@@ -294,7 +298,7 @@ def write_best_yaml(path: Path, env: str, entry: Mapping[str, Any], header: str)
 
 # ----- the trial -------------------------------------------------------------------------------------
 #: Files of a train.py run folder that a Tune checkpoint carries (with the latest checkpoint's).
-_RUN_FILES = ("args.json", "status.json", "model.zip", common.VECNORMALIZE_FILE, "evaluation.json",
+_RUN_FILES = ("args.json", "status.json", "model.zip", models.VECNORMALIZE_FILE, "evaluation.json",
               "evaluation.md", "evaluation.csv", "evaluation_episodes.csv", "best_model.zip",
               "best_model.vecnormalize.pkl", "best_model.json")
 _RUN_DIRS = ("evaluations", "monitor")
@@ -442,7 +446,7 @@ def final_record(run_dir: Path) -> dict[str, Any]:
 @dataclass
 class SweepArgs:
     sweep: str = ""
-    """the sweep file (YAML; see agents/sweep.py and sweeps/)"""
+    """the sweep file (YAML; see kkgym/training/sweep.py and kkgym/training/sweeps/)"""
     num_samples: int | None = None
     """trials to run (default: the file's num_samples)"""
     seeds: int | None = None

@@ -2,7 +2,7 @@
 
 Every controller answers ``predict(obs, state=None, episode_start=None, deterministic=True) ->
 (action, state)`` on a single observation (13,) or a batch (N, 13), and returns float32 actions in
-[-1, 1] of shape (3,) or (N, 3), so :mod:`kkgym.agents.evaluate` (and SB3's ``evaluate_policy``)
+[-1, 1] of shape (3,) or (N, 3), so :mod:`kkgym.control.evaluate` (and SB3's ``evaluate_policy``)
 treat them exactly like a trained policy.
 
 - :class:`ZeroTorque`, :class:`RandomTorque`: the floor any controller must beat.
@@ -70,7 +70,7 @@ class ChaosSource(enum.Enum):
 
 
 class Heuristic(enum.Enum):
-    """Names of the heuristics, as accepted by :func:`make_heuristic` and ``kkgym.agents.evaluate``."""
+    """Names of the heuristics, as accepted by :func:`make_heuristic` and ``kkgym.control.evaluate``."""
 
     ZERO = "zero"
     RANDOM = "random"

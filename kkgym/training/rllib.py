@@ -1,17 +1,17 @@
 """PPO on RLlib over kkgym's native vector env: one training, experience collected on many cores.
 
-    python -m agents.rllib --env FallingTorus-v0                  # 2 env runners on a local Ray
-    python -m agents.rllib --env FallingTorus-v0 --address auto   # on a running cluster
+    python -m kkgym.training.rllib --env FallingTorus-v0                  # 2 env runners on a local Ray
+    python -m kkgym.training.rllib --env FallingTorus-v0 --address auto   # on a running cluster
     python train.py --backend rllib --env FallingTorus-v0        # the same command
-    python -m agents.evaluate --controllers pd rllib:runs/<run>  # the run beside the heuristics
+    python -m kkgym.control.evaluate --controllers pd rllib:runs/<run>  # the run beside the heuristics
 
 Each kkgym id is registered with RLlib (:func:`register_rllib_envs`) under its own name, by a
 creator that returns a :class:`kkgym.envs.FallingTorusVectorEnv`: every env runner steps its
 ``num_envs_per_env_runner`` tori with one compiled call per step (RLlib's
 ``gym_env_vectorize_mode="vector_entry_point"``), not a Gymnasium ``SyncVectorEnv`` of single envs.
-Hyperparameters come from ``agents/hyperparams/rllib_ppo.yml`` (keyed by env id; one section per
+Hyperparameters come from ``kkgym/training/hyperparams/rllib_ppo.yml`` (keyed by env id; one section per
 ``PPOConfig`` method). A trained policy answers the project's ``predict()`` protocol
-(:class:`RLlibController`), so :mod:`agents.evaluate` tables it beside every other controller.
+(:class:`RLlibController`), so :mod:`kkgym.control.evaluate` tables it beside every other controller.
 
 A run folder ``runs/{env}__rllib-ppo__{seed}__{timestamp}/`` holds ``args.json``,
 ``status.json``, ``progress.csv`` (one row per training iteration), ``checkpoint/`` (RLlib's
@@ -37,15 +37,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from kkgym.agents import common
+from kkgym import _files
+from kkgym.control import env_ids
+from kkgym.control.rllib_policy import CHECKPOINT, RLlibController
+from kkgym.training import zoo_format
 
-HYPERPARAMS_FILE = common.HYPERPARAMS_DIR / "rllib_ppo.yml"
+HYPERPARAMS_FILE = zoo_format.HYPERPARAMS_DIR / "rllib_ppo.yml"
 #: Sections of an entry of the hyperparameter file, each given to the PPOConfig method of its name
 #: (``model`` to ``rl_module(model_config=DefaultModelConfig(**model))``).
 SECTIONS = ("env_runners", "training", "model")
-CHECKPOINT = "checkpoint"
 BEST_CHECKPOINT = "best_checkpoint"
 #: Episodes of the periodic evaluations start at this seed (+ the run's seed), as in train.py.
 EVAL_SEED_OFFSET = 1_000_000
@@ -69,9 +70,9 @@ class VectorEnvCreator:
         cfg = dict(env_config)
         num_envs = cfg.pop("num_envs", None)
         # An env runner holds one CPU (num_cpus_per_env_runner): numba's threads would only
-        # contend with it, and they reset torch's thread count (see common.keep_torch_threads).
+        # contend with it, and they reset torch's thread count (see env_ids.keep_torch_threads).
         parallel = cfg.pop("parallel", False)
-        kwargs, steps, native = common.env_construction(self.env_id, cfg)
+        kwargs, steps, native = env_ids.env_construction(self.env_id, cfg)
         if num_envs is None:
             return gym.make(self.env_id, **cfg)
         if not native:
@@ -154,7 +155,7 @@ class RLlibHyperparams:
 def load_rllib_hyperparams(path: str | Path, env_id: str) -> RLlibHyperparams:
     """The entry for ``env_id``; ValueError naming the file and key on anything unexpected."""
     p = Path(path)
-    data = common.read_yaml(p, "RLlib hyperparameter file")
+    data = _files.read_yaml(p, "RLlib hyperparameter file")
     if not isinstance(data, dict) or env_id not in data:
         keys = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"RLlib hyperparameter file {p} has no entry for {env_id!r} "
@@ -186,9 +187,9 @@ def build_config(env_id: str, hp: RLlibHyperparams, *, num_env_runners: int | No
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-    from kkgym.agents.evaluate import target_regime
+    from kkgym.control.evaluate import target_regime
 
-    common.check_env_id(env_id)
+    env_ids.check_env_id(env_id)
     register_rllib_envs()
     runners = dict(hp.env_runners)
     if num_env_runners is not None:
@@ -223,95 +224,6 @@ def _mean_std_filter(env: Any = None, spaces: Any = None, device: Any = None) ->
     return MeanStdFilter()
 
 
-# ----- a trained policy as a controller ----------------------------------------------------------
-class RLlibController:
-    """An RLlib PPO policy (its RLModule and observation filter) with the ``predict`` protocol.
-
-    ``predict`` takes raw observations (13,) or (N, 13), applies the MeanStdFilter statistics
-    saved with the checkpoint (not updated), and returns the module's action distribution's mode
-    (``deterministic=True``) or a sample, clipped to [-1, 1].
-    """
-
-    def __init__(self, module: Any, obs_filter: Any = None, name: str = "rllib") -> None:
-        self.module = module
-        self.obs_filter = obs_filter
-        self.name = name
-        self.dist_cls = module.get_inference_action_dist_cls()
-
-    @classmethod
-    def load(cls, path: str | Path) -> RLlibController:
-        """From an algorithm checkpoint folder, or a run folder (its ``checkpoint/``)."""
-        from ray.rllib.core import (
-            COMPONENT_ENV_RUNNER,
-            COMPONENT_ENV_TO_MODULE_CONNECTOR,
-            COMPONENT_LEARNER,
-            COMPONENT_LEARNER_GROUP,
-            COMPONENT_RL_MODULE,
-            DEFAULT_MODULE_ID,
-        )
-        from ray.rllib.core.rl_module.rl_module import RLModule
-
-        p = Path(path)
-        if (p / CHECKPOINT).is_dir() and not (p / COMPONENT_LEARNER_GROUP).is_dir():
-            p = p / CHECKPOINT
-        module_dir = p / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE / \
-            DEFAULT_MODULE_ID
-        if not module_dir.is_dir():
-            raise ValueError(f"{path} is not an RLlib algorithm checkpoint nor a run folder with "
-                             f"one ({module_dir} does not exist)")
-        try:
-            module = RLModule.from_checkpoint(module_dir)
-        except Exception as err:
-            raise ValueError(f"cannot load the RLModule in {module_dir}: {err!r}") from None
-        if hasattr(module, "eval"):  # a torch module: inference mode (no dropout, no norm updates)
-            module.eval()
-        obs_filter = _load_obs_filter(p / COMPONENT_ENV_RUNNER / COMPONENT_ENV_TO_MODULE_CONNECTOR)
-        return cls(module, obs_filter, name=f"rllib:{path}")
-
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[NDArray[np.float32], Any]:
-        import torch
-
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        if self.obs_filter is not None:
-            batch = self.obs_filter(batch, update=False).astype(np.float32)
-        with torch.no_grad():
-            out = self.module.forward_inference({"obs": torch.from_numpy(batch)})
-            dist = self.dist_cls.from_logits(out["action_dist_inputs"])
-            if deterministic:
-                dist = dist.to_deterministic()
-            action = dist.sample().numpy()
-        action = np.clip(action, -1.0, 1.0).astype(np.float32)
-        return (action[0] if single else action), state
-
-
-def _load_obs_filter(connector_dir: Path) -> Any:
-    """RLlib's numpy MeanStdFilter (applied with ``update=False``) holding the statistics of the
-    MeanStdFilter connector in a checkpoint's env-to-module pipeline; None when it has none."""
-    import tree
-    from ray.rllib.connectors.connector_pipeline_v2 import ConnectorPipelineV2
-    from ray.rllib.connectors.env_to_module import MeanStdFilter
-    from ray.rllib.utils.filter import MeanStdFilter as NumpyMeanStdFilter
-    from ray.rllib.utils.filter import RunningStat
-
-    if not connector_dir.is_dir():
-        return None
-    pipeline = ConnectorPipelineV2.from_checkpoint(str(connector_dir))
-    for connector in pipeline.connectors:
-        if not isinstance(connector, MeanStdFilter):
-            continue
-        for agent_state in connector.get_state().values():  # one agent: None
-            filt = NumpyMeanStdFilter(agent_state["shape"], demean=agent_state["de_mean_to_zero"],
-                                      destd=agent_state["de_std_to_one"],
-                                      clip=agent_state["clip_by_value"])
-            filt.running_stats = tree.unflatten_as(
-                filt.shape, [RunningStat.from_state(s) for s in agent_state["running_stats"]])
-            return filt
-    return None
-
-
 # ----- training ----------------------------------------------------------------------------------
 @dataclass
 class Args:
@@ -340,7 +252,7 @@ class Args:
     checkpoint_freq: int = 200_000
     """write checkpoint/ every this many environment steps (and at the end, and on Ctrl-C)"""
     hyperparams: str | None = None
-    """RLlib hyperparameter file (default: agents/hyperparams/rllib_ppo.yml)"""
+    """RLlib hyperparameter file (default: kkgym/training/hyperparams/rllib_ppo.yml)"""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """JSON object of environment arguments (over the registration's)"""
     address: str | None = None
@@ -360,7 +272,7 @@ class Args:
 def build_parser() -> argparse.ArgumentParser:
     from train import build_parser_for
 
-    return build_parser_for(Args, prog="python -m agents.rllib",
+    return build_parser_for(Args, prog="python -m kkgym.training.rllib",
                             description=__doc__.split("\n\n")[0])
 
 
@@ -420,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
     from train import TrainError, parse_args_for
 
     cli_args, given = parse_args_for(Args, build_parser(), argv)
-    from agents.cluster import ray_session
+    from kkgym.training.cluster import ray_session
 
     if cli_args.resume:
         run_dir = Path(cli_args.resume)
@@ -438,7 +350,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
     else:
         args = cli_args
         try:
-            common.check_env_id(args.env)
+            env_ids.check_env_id(args.env)
             hp = load_rllib_hyperparams(args.hyperparams or HYPERPARAMS_FILE, args.env)
         except ValueError as err:
             raise TrainError(str(err)) from None
@@ -476,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
                 "train_batch_size_per_learner": config.train_batch_size_per_learner,
                 "hyperparams_file": str(args.hyperparams or HYPERPARAMS_FILE)},
             "hyperparams": hp.raw, "versions": {"ray": ray.__version__, "torch": torch.__version__},
-            "command": [sys.executable, *sys.argv] if argv is None else ["agents.rllib", *argv]})
+            "command": [sys.executable, *sys.argv] if argv is None else ["kkgym.training.rllib", *argv]})
 
     with ray_session(args.address, args.num_cpus, args.object_store_mb) as resources:
         need = config.num_env_runners * config.num_cpus_per_env_runner
@@ -489,7 +401,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
 
 def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
            total: int) -> RLlibRunResult:
-    from kkgym.agents.evaluate import (
+    from kkgym.control.evaluate import (
         TASK_HEURISTICS,
         evaluate_controllers,
         make_controller,
@@ -578,7 +490,7 @@ def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
                                           "wall_time_s": wall})
     if interrupted:
         print(f"stopped at {steps} steps; checkpoint {run_dir / CHECKPOINT}; continue with "
-              f"python -m agents.rllib --resume {run_dir}", file=sys.stderr, flush=True)
+              f"python -m kkgym.training.rllib --resume {run_dir}", file=sys.stderr, flush=True)
         return RLlibRunResult(run_dir, run_dir / CHECKPOINT, steps, total, wall, True,
                               iterations=iterations)
     print(f"trained {steps} steps in {wall:.0f} s -> {run_dir / CHECKPOINT}", flush=True)
@@ -625,7 +537,7 @@ def cli(argv: Sequence[str] | None = None) -> int:
     try:
         result = main(argv)
     except (TrainError, ImportError) as err:
-        print(f"agents.rllib: error: {err}", file=sys.stderr)
+        print(f"kkgym.training.rllib: error: {err}", file=sys.stderr)
         return 2
     return 130 if result.interrupted else 0
 

@@ -1,12 +1,12 @@
-# A hyperparameter sweep of PPO on the land-flat task (python train.py --sweep sweeps/ppo-land-flat.yml).
-# Trials start from agents/hyperparams/ppo.yml's FallingTorus-v0 entry (64 envs x 64 steps) and
+# A hyperparameter sweep of PPO on the land-flat task (python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml).
+# Trials start from kkgym/training/hyperparams/ppo.yml's FallingTorus-v0 entry (64 envs x 64 steps) and
 # train 300k steps each (a third of the baseline's budget, so that the settings that learn fast
 # stand out); Optuna proposes the values below, and ASHA stops a trial at 100k steps (and 300k)
 # when it is in the worse two thirds at that point, judged by the periodic evaluations (32 seeded
 # episodes every 50k steps). The best trial's entry is written to runs/sweeps/ppo-land-flat/best.yml.
 env: FallingTorus-v0
 algo: ppo
-hyperparams: agents/hyperparams/ppo.yml
+hyperparams: ../hyperparams/ppo.yml
 train:
   total_timesteps: 300000
   eval_freq: 50000

@@ -1,4 +1,5 @@
-"""Connecting to Ray, for the sweeps (:mod:`agents.sweep`) and RLlib training (:mod:`agents.rllib`).
+"""Connecting to Ray, for the sweeps (:mod:`kkgym.training.sweep`) and RLlib training
+(:mod:`kkgym.training.rllib`).
 
 One rule for both: ``--address`` (or Ray's own ``RAY_ADDRESS``) joins a running cluster, and the
 code of this checkout (``train.py``, ``agents/``, ``kkgym/``, the sweep files) is shipped to it as
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 #: The repository root (train.py's folder): what a cluster job ships as its working_dir.
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 #: Never shipped: the virtual environment, run folders, figures, caches (Ray also skips what
 #: .gitignore lists).
 SHIP_EXCLUDES = [".git", ".venv", "runs", "figures", "**/__pycache__", "**/*.nbi", "**/*.nbc",

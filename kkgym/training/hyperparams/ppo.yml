@@ -43,7 +43,7 @@ FallingTorusZigzag-v0:
 
 # Chaotic: from scratch, on the spectral dense term (kkgym/envs/tasks/chaotic.py) and a regime bonus of
 # 50, and the published policy is the run's best periodic evaluation (train.py keeps it as
-# best_model.zip, by the classifier's success rate; agents.publish --best), not its last model:
+# best_model.zip, by the classifier's success rate; kkgym.training.publish --best), not its last model:
 # PPO finds deterministic chaotic policies on the way and loses them again (after 0.05-0.9M
 # steps), whatever the settings tried (docs/baselines.md, "Chaotic"). Published: seed 1 (100 %
 # of 200 held-out episodes); seed 0 gives 94 %, seed 2 83 %: not robust across seeds. Why these:

@@ -1,4 +1,4 @@
-# RLlib PPO on kkgym (python -m agents.rllib). Keyed by env id, like the zoo files beside it; each
+# RLlib PPO on kkgym (python -m kkgym.training.rllib). Keyed by env id, like the zoo files beside it; each
 # section is passed to the PPOConfig method of the same name (env_runners, training), `model` to
 # rl_module(model_config=DefaultModelConfig(...)). The values copy ppo.yml's SB3 settings where
 # RLlib has the same knob:

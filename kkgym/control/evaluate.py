@@ -6,16 +6,16 @@ disturbance as long as the episode lasts): differences between rows of the table
 
 Command line::
 
-    python -m agents.evaluate --task FallingTorus-v0 --controllers zero random pd \\
+    python -m kkgym.control.evaluate --task FallingTorus-v0 --controllers zero random pd \\
         ppo:runs/<run>/model.zip --episodes 200 --seed 0 --out results/
-    python -m agents.evaluate --readme README.md      # the pretrained policies' table, in place
-    python -m agents.evaluate --plot runs/<run>       # learning curve -> runs/<run>/learning_curve.png
+    python -m kkgym.control.evaluate --readme README.md      # the pretrained policies' table, in place
+    python -m kkgym.control.evaluate --plot runs/<run>       # learning curve -> runs/<run>/learning_curve.png
 
 A controller spec is a heuristic name (``zero``, ``random``, ``pd``, ``sinusoidal``, ``rotating``,
 ``chaotic``), optionally with constructor arguments (``pd:kp=5,kd=2``), or ``algo:path`` for a saved
 SB3 model (``ppo``, ``sac``, ``td3``, ``a2c``); VecNormalize statistics saved beside the model
 (``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``) are applied to its observations.
-``rllib:PATH`` is an RLlib PPO run folder or algorithm checkpoint (:mod:`agents.rllib`).
+``rllib:PATH`` is an RLlib PPO run folder or algorithm checkpoint (:mod:`kkgym.training.rllib`).
 """
 
 from __future__ import annotations
@@ -34,20 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from kkgym.agents import heuristics as H
-from kkgym.agents.common import (
-    PRETRAINED_DIR,
-    Algo,
-    SB3Controller,
-    check_env_id,
-    env_construction,
-    make_gym_vector_env,
-    parse_algo,
-)
+from kkgym.control import heuristics as H
+from kkgym.control.env_ids import check_env_id, env_construction, make_gym_vector_env
+from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller, parse_algo
 from kkgym.envs.tasks import Task
 from kkgym.regimes import LyapunovResult, lyapunov_exponents, median_interval
 
-#: The controller spec of an RLlib policy (``rllib:RUN_OR_CHECKPOINT``, :mod:`agents.rllib`).
+#: The controller spec of an RLlib policy (``rllib:RUN_OR_CHECKPOINT``, :mod:`kkgym.training.rllib`).
 RLLIB = "rllib"
 #: Normal quantile of a two-sided 95 % interval.
 Z95 = 1.959963984540054
@@ -452,7 +445,7 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
         if not arg:
             raise ValueError(f"controller {spec!r}: give the run or checkpoint folder, as "
                              f"rllib:PATH")
-        from agents.rllib import RLlibController  # the scale extra
+        from kkgym.control.rllib_policy import RLlibController  # the scale extra
 
         return RLlibController.load(arg)
     kwargs: dict[str, Any] = {}
@@ -639,7 +632,7 @@ def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
                                   lyapunov_episodes=lyapunov_episodes)
         evals.append(ev)
         parts.append(ev.markdown())
-    cmd = "python -m agents.evaluate --readme FILE" + (
+    cmd = "python -m kkgym.control.evaluate --readme FILE" + (
         "" if (episodes, seed) == (README_EPISODES, README_SEED) else
         f" --episodes {episodes} --seed {seed}") + (
         "" if lyapunov_episodes is None else f" --lyapunov-episodes {lyapunov_episodes}")
@@ -784,7 +777,7 @@ def plot_learning_curve(run_dir: str | Path, out: str | Path | None = None,
 # ----- command line ------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
+        prog="python -m kkgym.control.evaluate", description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", default="FallingTorus-v0", help="registered env id (default %(default)s)")
     p.add_argument("--controllers", nargs="+", default=None,

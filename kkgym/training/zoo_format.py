@@ -1,0 +1,150 @@
+"""Hyperparameter files in the RL Baselines3 Zoo's format (``kkgym/training/hyperparams/*.yml``,
+keyed by env id): reading, checking, and turning an entry into an algorithm's arguments, so that
+``python -m rl_zoo3.train`` and ``kkgym train`` read the same files.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kkgym._files import read_yaml
+from kkgym.control.models import Algo
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+
+
+#: Keys of a zoo hyperparameter entry that are not constructor arguments of the algorithm.
+ZOO_META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "normalize_kwargs",
+                 "noise_type", "noise_std", "env_kwargs")
+#: Zoo keys this project's train.py does not implement (zoo itself does): rejected, not ignored.
+ZOO_UNSUPPORTED = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "n_eval_envs")
+
+
+@dataclass
+class Hyperparams:
+    """One entry of a zoo-format hyperparameter file, parsed.
+
+    ``algo_kwargs`` are passed to the algorithm's constructor (schedules and ``policy_kwargs``
+    already turned into objects); ``raw`` is the entry as written, for ``args.json``.
+    """
+
+    n_envs: int
+    n_timesteps: int
+    policy: str
+    normalize: dict[str, Any] | None
+    algo_kwargs: dict[str, Any]
+    action_noise: tuple[str, float] | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    raw: dict[str, Any] = field(default_factory=dict)
+
+
+def _linear_schedule(initial: float) -> Any:
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+def _eval_policy_kwargs(text: str) -> dict[str, Any]:
+    """zoo writes ``policy_kwargs`` as Python source (``"dict(net_arch=[64, 64])"``); evaluate it
+    with only ``dict`` and ``torch.nn`` in scope."""
+    import torch.nn as nn
+
+    try:
+        value = eval(compile(ast.parse(text, mode="eval"), "<policy_kwargs>", "eval"),
+                     {"__builtins__": {}, "dict": dict, "nn": nn, "True": True, "False": False})
+    except Exception as err:
+        raise ValueError(f"policy_kwargs {text!r} is not a valid expression: {err}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs must evaluate to a dict, got {value!r}")
+    return value
+
+
+def parse_hyperparams(entry: Mapping[str, Any], algo: Algo, source: str = "<hyperparams>"
+                      ) -> Hyperparams:
+    """Turn a zoo hyperparameter entry into :class:`Hyperparams` (ValueError on what zoo would
+    reject or this project does not implement)."""
+    raw = dict(entry)
+    bad = sorted(set(raw) & set(ZOO_UNSUPPORTED))
+    if bad:
+        raise ValueError(f"{source}: hyperparameter key(s) {bad} are zoo features train.py does "
+                         f"not implement")
+    d = dict(raw)
+    try:
+        n_envs = int(d.pop("n_envs", 1))
+        n_timesteps = int(float(d.pop("n_timesteps")))
+    except KeyError:
+        raise ValueError(f"{source}: missing n_timesteps") from None
+    policy = str(d.pop("policy", "MlpPolicy"))
+    norm: Any = d.pop("normalize", False)
+    if isinstance(norm, str):
+        try:
+            norm = ast.literal_eval(norm)
+        except (ValueError, SyntaxError):
+            raise ValueError(f"{source}: normalize {norm!r} is not a bool or a dict literal") from None
+    if isinstance(norm, dict):
+        normalize: dict[str, Any] | None = dict(norm)
+    elif norm:
+        normalize = {}
+    else:
+        normalize = None
+    if normalize is not None:
+        normalize.update(d.pop("normalize_kwargs", {}) or {})
+    env_kwargs = d.pop("env_kwargs", None) or {}
+    if isinstance(env_kwargs, str):
+        env_kwargs = ast.literal_eval(env_kwargs)
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"{source}: env_kwargs must be a mapping, got {env_kwargs!r}")
+    noise_type = d.pop("noise_type", None)
+    noise_std = d.pop("noise_std", None)
+    kwargs: dict[str, Any] = {}
+    for key, value in d.items():
+        if isinstance(value, str) and value.startswith("lin_"):
+            kwargs[key] = _linear_schedule(float(value[4:]))
+        elif key == "policy_kwargs" and isinstance(value, str):
+            kwargs[key] = _eval_policy_kwargs(value)
+        elif key == "train_freq" and isinstance(value, list):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    noise = None if noise_type is None else (str(noise_type), float(noise_std or 0.1))
+    if noise is not None and noise[0] not in ("normal", "ornstein-uhlenbeck"):
+        raise ValueError(f"{source}: noise_type must be 'normal' or 'ornstein-uhlenbeck', "
+                         f"got {noise_type!r}")
+    return Hyperparams(n_envs=n_envs, n_timesteps=n_timesteps, policy=policy, normalize=normalize,
+                       algo_kwargs=kwargs, action_noise=noise, env_kwargs=dict(env_kwargs),
+                       raw=raw)
+
+
+def make_action_noise(spec: tuple[str, float], n_actions: int = 3) -> Any:
+    """The zoo's (``noise_type``, ``noise_std``) as an SB3 action-noise object."""
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    kind, std = spec
+    mean, sigma = np.zeros(n_actions), std * np.ones(n_actions)
+    if kind == "normal":
+        return NormalActionNoise(mean, sigma)
+    if kind == "ornstein-uhlenbeck":
+        return OrnsteinUhlenbeckActionNoise(mean, sigma)
+    raise ValueError(f"noise_type must be 'normal' or 'ornstein-uhlenbeck', got {kind!r}")
+
+
+def load_hyperparams(path: str | Path, env_id: str, algo: Algo) -> Hyperparams:
+    """The entry for ``env_id`` in a zoo-format YAML file."""
+    p = Path(path)
+    data = read_yaml(p, "hyperparameter file")
+    if not isinstance(data, dict) or env_id not in data:
+        keys = sorted(data) if isinstance(data, dict) else []
+        raise ValueError(f"hyperparameter file {p} has no entry for {env_id!r} (entries: {keys})")
+    return parse_hyperparams(data[env_id], algo, source=f"{p}[{env_id}]")
+
+
+def default_hyperparams_file(algo: Algo) -> Path:
+    return HYPERPARAMS_DIR / f"{algo.value}.yml"
+
