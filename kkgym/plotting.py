@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym._optional import pyplot
+from kkgym.envs.rendering import MAX_Z_STRETCH, corner_ticks
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import tilt_of
 
@@ -23,11 +24,6 @@ Array = NDArray[np.float64]
 
 def _plt() -> Any:
     return pyplot("plots")
-
-
-#: A fall's 3D panel is drawn to scale (equal x, y, z) unless its height is more than this many
-#: times its horizontal extent; then z is compressed to that ratio and its label says by how much.
-MAX_Z_STRETCH = 3.0
 
 
 def plot_falls(
@@ -45,8 +41,6 @@ def plot_falls(
     to scale (x, y and z alike, see MAX_Z_STRETCH). Returns the matplotlib figure (and writes it
     to ``path`` when given).
     """
-    from kkgym.envs.rendering import corner_ticks
-
     plt = _plt()
     n = len(falls)
     fig = plt.figure(figsize=(4.2 * n, 8.0))

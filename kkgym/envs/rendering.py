@@ -16,7 +16,11 @@ from numpy.typing import NDArray
 from kkgym._optional import pyplot
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import rotation_matrix, tilt_of
-from kkgym.plotting import MAX_Z_STRETCH  # the path panel is to scale as the fall plots are
+
+#: A fall's 3D panel (the env's path panel and kkgym.plotting's fall plots alike) is drawn to scale
+#: (equal x, y, z) unless its height is more than this many times its horizontal extent; then z is
+#: compressed to that ratio and its label says by how much.
+MAX_Z_STRETCH = 3.0
 
 WIDTH, HEIGHT, DPI = 800, 420, 80
 #: matplotlib backends that draw off-screen only: render_mode="human" would show nothing.
