@@ -14,13 +14,17 @@ A task (one module, see ``docs/tasks.md``) declares a :class:`TaskSpec`:
   its last step, evaluated in the step; or, for a rule that needs what only Python has (the
   classifier's verdict on the recorded path), a Python function of the :class:`EpisodeEnd`. A
   task has one rule, in one of the two forms; at 1024 envs the Python form costs ~3 % of the
-  vector env's step;
-- its episode settings (whether episodes are classified into regimes, ``info["regime"]``) and its
-  registration (env id, default keyword arguments, ``max_episode_steps``) and the heuristics the
-  evaluation table shows beside trained policies.
+  vector env's step; and the rule in words, ``success_text``;
+- its episode settings (whether episodes are classified into regimes, ``info["regime"]``, and
+  which ``regime`` its success asks for) and its registration (env id, default keyword arguments,
+  ``max_episode_steps``);
+- what the training and evaluation side needs of it: the heuristics shown beside trained policies,
+  the success rate a published policy must reach (``target_success``) and the entry of the
+  hyperparameter files it trains with (``hyperparams_key``).
 
 Everything else is derived from the specs: the registered ids, the infos (``reward_<term>``), the
-weights (:class:`kkgym.envs.rewards.RewardWeights`), SB3's ``is_success`` and the heuristics table.
+weights (:class:`kkgym.envs.rewards.RewardWeights`), SB3's ``is_success``, the heuristics table,
+the model cards' task line and the publish targets; no table elsewhere is keyed by task name.
 """
 
 from __future__ import annotations
@@ -28,11 +32,9 @@ from __future__ import annotations
 import hashlib
 import inspect
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
-
-import numpy as np
 
 
 class Motion(NamedTuple):
@@ -86,7 +88,17 @@ class TaskSpec:
     work: int = 0  # columns of per-row state
     end_reward: Callable[[EpisodeEnd], Mapping[str, Any]] | None = None
     classify: bool = False
+    #: What the task asks and what counts as success, one line (model cards, ``kkgym list``).
+    success_text: str = ""
+    #: The regime the classifier must report for success (``info["regime"]``), or None for a task
+    #: whose success is not the classifier's verdict; a task with a regime classifies.
+    regime: str | None = None
     heuristics: tuple[str, ...] = ("zero", "random")
+    #: The success rate a published (pretrained) policy of the task must reach, or None.
+    target_success: float | None = None
+    #: The env id whose entries in kkgym's hyperparameter files (``<algo>.yml``, keyed by env id)
+    #: the task trains with; None: its own ``env_id`` (see :attr:`hyperparams_key`).
+    hyperparams: str | None = None
     #: A digest of the task's source (see _fingerprint), set on construction.
     fingerprint: str = field(init=False, default="")
 
@@ -106,6 +118,27 @@ class TaskSpec:
                 or self.max_episode_steps < 1:
             raise ValueError(f"task {self.name!r}: max_episode_steps must be an integer >= 1, "
                              f"got {self.max_episode_steps!r}")
+        if not isinstance(self.success_text, str) or not self.success_text.strip() \
+                or "\n" in self.success_text:
+            raise ValueError(f"task {self.name!r}: success_text must be one line saying what the "
+                             f"task asks and what counts as success, got {self.success_text!r}")
+        if self.regime is not None:
+            if not isinstance(self.regime, str) or not self.regime:
+                raise ValueError(f"task {self.name!r}: regime must be a regime name or None, got "
+                                 f"{self.regime!r}")
+            if not self.classify:
+                raise ValueError(f"task {self.name!r}: regime {self.regime!r} needs classify=True "
+                                 f"(the classifier's verdict is what the regime is read from)")
+        if self.target_success is not None and (
+                isinstance(self.target_success, bool)
+                or not isinstance(self.target_success, (int, float))
+                or not 0.0 < self.target_success <= 1.0):
+            raise ValueError(f"task {self.name!r}: target_success must be a success rate in (0, 1] "
+                             f"or None, got {self.target_success!r}")
+        if self.hyperparams is not None and (not isinstance(self.hyperparams, str)
+                                             or not self.hyperparams):
+            raise ValueError(f"task {self.name!r}: hyperparams must be an env id or None, got "
+                             f"{self.hyperparams!r}")
         if not callable(self.success):
             raise ValueError(f"task {self.name!r}: success must be a compiled function "
                              f"success(i, m, b, cfg, work) or a Python function of the "
@@ -136,10 +169,11 @@ class TaskSpec:
     def end_terms(self) -> tuple[Term, ...]:
         return tuple(t for t in self.terms if t.at_end)
 
-    def step_weights(self, weights: Mapping[str, float] | None = None) -> np.ndarray:
-        """The per-step terms' weights in column order (the defaults, or ``weights[name]``)."""
-        w = weights or {}
-        return np.array([float(w.get(t.name, t.weight)) for t in self.step_terms])
+    @property
+    def hyperparams_key(self) -> str:
+        """The key of the task's entries in kkgym's hyperparameter files (``hyperparams`` if set,
+        else ``env_id``)."""
+        return self.hyperparams or self.env_id
 
     def __repr__(self) -> str:
         return f"<Task {self.name}>"
@@ -151,14 +185,43 @@ class TaskSpec:
         return (get_task, (self.name,))
 
 
+def _compiled_callees(fn: Any) -> Iterator[Any]:
+    """The compiled functions ``fn`` (a numba dispatcher) names: those it closes over (a factory's
+    arguments) and the globals it reads, directly or as an attribute of a module it reads."""
+    py = fn.py_func
+    cells = [c.cell_contents for c in py.__closure__ or () if _filled(c)]
+    names = py.__code__.co_names
+    found = [py.__globals__.get(n) for n in names]
+    for obj in list(found):
+        if inspect.ismodule(obj):
+            found += [getattr(obj, n, None) for n in names]
+    yield from (o for o in cells + found if hasattr(o, "py_func"))
+
+
+def _filled(cell: Any) -> bool:
+    try:
+        cell.cell_contents  # noqa: B018
+    except ValueError:  # an empty cell
+        return False
+    return True
+
+
 def _fingerprint(spec: TaskSpec) -> str:
-    """A digest of the source of the modules that define the task's compiled functions: part of
-    their compiled code's cache key, so that editing a task recompiles the steps that inline it."""
+    """A digest of the source of the modules that define the task's compiled functions and the
+    compiled functions they call, closures included (a factory's module and the module of each
+    function it was given): part of their compiled code's cache key, so that editing a task, or a
+    factory or helper it is built from, recompiles the steps that inline it."""
     h = hashlib.sha256(spec.name.encode())
-    seen = set()
-    for fn in (spec.reward, spec.start, spec.success if spec.compiled_success else None):
-        if fn is None:
+    seen: set[str] = set()
+    done: set[int] = set()
+    todo = [fn for fn in (spec.reward, spec.start, spec.success if spec.compiled_success else None)
+            if fn is not None]
+    while todo:
+        fn = todo.pop(0)
+        if id(fn) in done:
             continue
+        done.add(id(fn))
+        todo += list(_compiled_callees(fn))
         mod = sys.modules.get(fn.py_func.__module__)
         if mod is None or mod.__name__ in seen:
             continue

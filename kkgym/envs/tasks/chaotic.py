@@ -30,19 +30,9 @@ import enum
 import math
 from typing import Any
 
-from kkgym._jit import jit, jit_inline
+from kkgym._jit import jit
 from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks import regime
-from kkgym.envs.tasks.base import TaskSpec
-
-
-class T(enum.IntEnum):
-    """The per-step terms, in their column order."""
-
-    TILT = 0
-    EFFORT = 1
-    TASK = 2
-
 
 #: Fourier bins of the spectrum, their exponential window (s), and how many of the strongest bins
 #: (with their neighbours) are not paid as broadband.
@@ -54,7 +44,7 @@ SPEC_LINES = 4
 class W(enum.IntEnum):
     """The task's per-row state."""
 
-    VMEAN = 0  # running mean of the world horizontal velocity (2), m/s
+    VMEAN = regime.VH  # running mean of the world horizontal velocity (2), m/s
     SPEC = 2  # the windowed spectrum of the fluctuation, N_SPEC bins (re, im each)
 
 
@@ -118,53 +108,13 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
     return wl * resid / max(tot, p0)
 
 
-@jit_inline
-def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
-    """The chaotic task's terms of row i: tilt and effort (kkgym.envs.tasks.regime) and its dense term.
-
-    Args:
-        i: the row.
-        m: its Motion after the step (kkgym.envs.tasks.base).
-        b: the batch buffer; the row's state is b[i, S.*].
-        cfg: the per-row settings (kkgym.envs.layout.Cfg).
-        w: the per-step terms' weights, in T's order.
-        work: the task's per-row state (W).
-        terms: out: the row's weighted terms of this step, in T's order.
-    """
-    dt = cfg[i, Cfg.DT]
-    terms[i, T.TILT] = regime.tilt_term(w[T.TILT], m.tilt, dt)
-    terms[i, T.TASK] = dense(i, m.vx, m.vy, cfg, w[T.TASK], work) * dt
-    terms[i, T.EFFORT] = regime.effort_term(w[T.EFFORT], m.effort, dt)
-
-
-@jit_inline
-def start(i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
-    """Row i's work columns at the start of an episode.
-
-    Args:
-        i: the row.
-        m: the Motion of its initial state.
-        b: the batch buffer.
-        cfg: the per-row settings.
-        work: the task's per-row state (W), zeroed before this runs.
-    """
-    work[i, W.VMEAN] = m.vx
-    work[i, W.VMEAN + 1] = m.vy
-
-
-SPEC = TaskSpec(
-    name="chaotic",
-    summary="induce a chaotic path: broadband lateral motion",
-    terms=regime.terms("w (share of the fluctuation's power outside its 4 strongest spectral "
-                       "lines) dt", regime_bonus=50.0),
-    reward=reward,
-    start=start,
-    work=N_WORK,
-    success=regime.success_of("chaotic"),
-    end_reward=regime.end_reward_of("chaotic"),
-    classify=True,
+SPEC = regime.regime_task(
+    "chaotic",
     env_id="FallingTorusChaotic-v0",
-    max_episode_steps=regime.MAX_EPISODE_STEPS,
-    defaults=regime.DEFAULTS,
+    summary="induce a chaotic path: broadband lateral motion",
+    task_doc="w (share of the fluctuation's power outside its 4 strongest spectral lines) dt",
+    dense=dense,
+    work=N_WORK,
     heuristics=("zero", "random", "chaotic:amplitude=0.05", "chaotic_tilt", "chaotifying_tilt"),
+    regime_bonus=50.0,
 )

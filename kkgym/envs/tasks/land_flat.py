@@ -82,7 +82,9 @@ SPEC = TaskSpec(
     ),
     reward=reward,
     success=success,
+    success_text="land the torus flat: success is a tilt of at most 5° at contact",
     env_id="FallingTorus-v0",
     max_episode_steps=800,
     heuristics=("zero", "random", "pd"),
+    target_success=0.95,
 )

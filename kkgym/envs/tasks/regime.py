@@ -1,4 +1,6 @@
-"""What the regime tasks (zigzag, helical, chaotic) share.
+"""What the regime tasks (zigzag, helical, chaotic) share, and :func:`regime_task`, which builds
+each one's TaskSpec from what differs: its regime (which is also its name), its dense ``task`` term
+(a compiled function of its module), its per-row state, its heuristics and its bonus.
 
 Each rewards inducing a path regime: a mild ``tilt`` penalty beyond 45 degrees (so that the agent does
 not simply tumble), ``effort`` = -w |a|^2 dt, a dense ``task`` term of its own on the world
@@ -20,12 +22,14 @@ gives vertical or undetermined paths (31 and 9 of 40).
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from kkgym._jit import jit_inline
-from kkgym.envs.tasks.base import EpisodeEnd, Term
+from kkgym.envs.layout import Cfg
+from kkgym.envs.tasks.base import EpisodeEnd, TaskSpec, Term
 
 #: Registration defaults of every regime task.
 DEFAULTS: dict[str, Any] = {
@@ -39,13 +43,30 @@ DEFAULTS: dict[str, Any] = {
     "disturbance": 0.0,
 }
 MAX_EPISODE_STEPS = 1200
+#: The success rate a published policy of a regime task must reach: issue #6's target, the task's
+#: regime in >= 90 % of the episodes.
+TARGET_SUCCESS = 0.90
+
+
+class T(enum.IntEnum):
+    """The per-step terms of every regime task, in their column order."""
+
+    TILT = 0
+    EFFORT = 1
+    TASK = 2
+
+
+#: The first two work columns of every regime task: its world horizontal velocity (a running mean,
+#: or the last step's value, as the task's dense term uses them), set to the initial one by
+#: :func:`start`. A task's own columns follow (its module's W enum).
+VH = 0
 
 #: Averaging time of the running mean horizontal velocity, s: a steady glide equals its mean and
 #: earns nothing; an oscillation faster than this does.
 MEAN_S = 4.0
 
 
-def terms(task_doc: str, regime_bonus: float = 10.0) -> tuple[Term, ...]:
+def terms(task_doc: str, regime_bonus: float) -> tuple[Term, ...]:
     """The terms of a regime task: tilt, effort, its dense ``task`` term, and ``regime``."""
     return (
         Term("tilt", 1.0, "-w max(0, tilt - 45 deg) dt"),
@@ -104,3 +125,84 @@ def end_reward_of(regime: str) -> Callable[[EpisodeEnd], Mapping[str, Any]]:
         return {"regime": end.regime == regime}
 
     return end_reward
+
+
+def reward_of(dense: Any) -> Any:
+    """The compiled ``reward`` of a regime task whose dense ``task`` term, per second, is
+    ``dense(i, vx, vy, cfg, w_task, work)`` (compiled; it updates the task's work columns).
+
+    The reward writes row i's terms: tilt and effort (above) and the dense term times dt."""
+
+    @jit_inline
+    def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
+        """A regime task's terms of row i: tilt, effort and its dense term.
+
+        Args:
+            i: the row.
+            m: its Motion after the step (kkgym.envs.tasks.base).
+            b: the batch buffer; the row's state is b[i, S.*].
+            cfg: the per-row settings (kkgym.envs.layout.Cfg).
+            w: the per-step terms' weights, in T's order.
+            work: the task's per-row state.
+            terms: out: the row's weighted terms of this step, in T's order.
+        """
+        dt = cfg[i, Cfg.DT]
+        terms[i, T.TILT] = tilt_term(w[T.TILT], m.tilt, dt)
+        terms[i, T.TASK] = dense(i, m.vx, m.vy, cfg, w[T.TASK], work) * dt
+        terms[i, T.EFFORT] = effort_term(w[T.EFFORT], m.effort, dt)
+
+    return reward
+
+
+@jit_inline
+def start(i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
+    """Row i's work columns at the start of an episode: the horizontal velocity (VH) its initial
+    one.
+
+    Args:
+        i: the row.
+        m: the Motion of its initial state.
+        b: the batch buffer.
+        cfg: the per-row settings.
+        work: the task's per-row state, zeroed before this runs.
+    """
+    work[i, VH] = m.vx
+    work[i, VH + 1] = m.vy
+
+
+def regime_task(regime: str, *, env_id: str, summary: str, task_doc: str, dense: Any, work: int,
+                heuristics: tuple[str, ...], regime_bonus: float = 10.0) -> TaskSpec:
+    """The TaskSpec of the regime task that asks for ``regime`` (also its name).
+
+    Args:
+        regime: the regime the classifier's sustained verdict must name (kkgym.regimes.Regime).
+        env_id: the registered id.
+        summary: one line on what the task asks.
+        task_doc: the formula of its dense ``task`` term (the term's doc).
+        dense: its dense term per second, compiled (see :func:`reward_of`).
+        work: its per-row state's columns (at least the 2 of VH).
+        heuristics: the controller specs shown beside its trained policies.
+        regime_bonus: the ``regime`` term's weight.
+    """
+    if isinstance(work, bool) or not isinstance(work, int) or work < VH + 2:
+        raise ValueError(f"regime task {regime!r}: work must be an integer >= {VH + 2} (its first "
+                         f"columns hold the horizontal velocity), got {work!r}")
+    return TaskSpec(
+        name=regime,
+        summary=summary,
+        terms=terms(task_doc, regime_bonus),
+        reward=reward_of(dense),
+        start=start,
+        work=work,
+        success=success_of(regime),
+        success_text=f"induce a {regime} path: success is the path classifier naming the path "
+                     f"`{regime}`",
+        end_reward=end_reward_of(regime),
+        classify=True,
+        regime=regime,
+        env_id=env_id,
+        max_episode_steps=MAX_EPISODE_STEPS,
+        defaults=DEFAULTS,
+        heuristics=heuristics,
+        target_success=TARGET_SUCCESS,
+    )

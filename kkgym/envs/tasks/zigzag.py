@@ -17,24 +17,15 @@ import enum
 import math
 from typing import Any
 
-from kkgym._jit import jit, jit_inline
+from kkgym._jit import jit
 from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks import regime
-from kkgym.envs.tasks.base import TaskSpec
-
-
-class T(enum.IntEnum):
-    """The per-step terms, in their column order."""
-
-    TILT = 0
-    EFFORT = 1
-    TASK = 2
 
 
 class W(enum.IntEnum):
     """The task's per-row state."""
 
-    VMEAN = 0  # running mean of the world horizontal velocity (2), m/s
+    VMEAN = regime.VH  # running mean of the world horizontal velocity (2), m/s
     AXIS = 2  # running principal direction of the fluctuation, as a doubled-angle vector (2)
 
 
@@ -75,54 +66,14 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
     return wl * (min(abs(along), 1.0) - min(abs(across), 1.0) - 0.5 * min(drift, 1.0))
 
 
-@jit_inline
-def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> None:
-    """The zigzag task's terms of row i: tilt and effort (kkgym.envs.tasks.regime) and its dense term.
-
-    Args:
-        i: the row.
-        m: its Motion after the step (kkgym.envs.tasks.base).
-        b: the batch buffer; the row's state is b[i, S.*].
-        cfg: the per-row settings (kkgym.envs.layout.Cfg).
-        w: the per-step terms' weights, in T's order.
-        work: the task's per-row state (W).
-        terms: out: the row's weighted terms of this step, in T's order.
-    """
-    dt = cfg[i, Cfg.DT]
-    terms[i, T.TILT] = regime.tilt_term(w[T.TILT], m.tilt, dt)
-    terms[i, T.TASK] = dense(i, m.vx, m.vy, cfg, w[T.TASK], work) * dt
-    terms[i, T.EFFORT] = regime.effort_term(w[T.EFFORT], m.effort, dt)
-
-
-@jit_inline
-def start(i: int, m: Any, b: Any, cfg: Any, work: Any) -> None:
-    """Row i's work columns at the start of an episode.
-
-    Args:
-        i: the row.
-        m: the Motion of its initial state.
-        b: the batch buffer.
-        cfg: the per-row settings.
-        work: the task's per-row state (W), zeroed before this runs.
-    """
-    work[i, W.VMEAN] = m.vx
-    work[i, W.VMEAN + 1] = m.vy
-
-
-SPEC = TaskSpec(
-    name="zigzag",
-    summary="induce a zigzag path: planar back-and-forth motion without drift",
-    terms=regime.terms("w (|f_along| - |f_across| - |<v_h>| / 2) dt, each over V_SCALE, capped "
-                       "at 1: planar oscillation of the horizontal velocity about its mean"),
-    reward=reward,
-    start=start,
-    work=N_WORK,
-    success=regime.success_of("zigzag"),
-    end_reward=regime.end_reward_of("zigzag"),
-    classify=True,
+SPEC = regime.regime_task(
+    "zigzag",
     env_id="FallingTorusZigzag-v0",
-    max_episode_steps=regime.MAX_EPISODE_STEPS,
-    defaults=regime.DEFAULTS,
+    summary="induce a zigzag path: planar back-and-forth motion without drift",
+    task_doc="w (|f_along| - |f_across| - |<v_h>| / 2) dt, each over V_SCALE, capped at 1: planar "
+             "oscillation of the horizontal velocity about its mean",
+    dense=dense,
+    work=N_WORK,
     heuristics=("zero", "random", "sinusoidal:amplitude=1,frequency_hz=0.5", "zigzag_tilt",
                 "swing"),
 )
