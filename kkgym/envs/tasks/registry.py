@@ -11,6 +11,7 @@ re-exports what it registers.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+from importlib import import_module
 from typing import Any
 
 import gymnasium as gym
@@ -78,14 +79,17 @@ def task_for_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Ta
     ``env_id`` is; else the ``task`` keyword argument of ``env_id``'s Gymnasium registration (a
     user's own id, ``module:Id`` ones included, which Gymnasium imports); else the env's default
     task (land_flat, as ``FallingTorusEnv()`` runs). ValueError for an id Gymnasium does not know,
-    or a task that is not registered."""
+    or a task that is not registered; ImportError for a ``module:`` that cannot be imported."""
     task = (env_kwargs or {}).get("task")
     if task is None:
+        module, _, name = env_id.rpartition(":")
+        if module:  # as gym.make("module:Id") does: the module registers the id
+            import_module(module)
         for spec in _REGISTRY.values():
-            if spec.env_id == env_id:
+            if spec.env_id == name:
                 return spec
         try:
-            registered = gym.spec(env_id)
+            registered = gym.spec(name)
         except gym.error.Error:
             raise ValueError(f"environment id {env_id!r} is not registered; kkgym registers: "
                              f"{', '.join(sorted(ENV_IDS))}") from None
