@@ -209,3 +209,14 @@ def test_editing_a_regime_module_changes_its_fingerprint_and_the_factory_all_thr
     land = _fingerprints_after(tmp_path, "land_flat.py")
     assert land["land_flat"] != now["land_flat"]
     assert all(land[n] == now[n] for n in REGIME_TASKS)
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_the_success_text_is_the_task_line_of_the_shipped_model_cards(name: str) -> None:
+    """The model cards' task line is the task's success text, word for word (the cards were made
+    from a table keyed by task name before), so generating them from the spec changes no card."""
+    spec = get_task(name)
+    cards = sorted((ROOT / "kkgym" / "pretrained").glob(f"*-{spec.env_id}.md"))
+    assert cards
+    for card in cards:
+        assert f"for **{spec.env_id}**: {spec.success_text}.\n" in card.read_text(), card.name
