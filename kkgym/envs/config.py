@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from kkgym.envs.layout import N_OBS
 from kkgym.envs.noise import NOISE_CLIP
 from kkgym.envs.tasks import TaskSpec, as_task
+from kkgym.envs.tasks.registry import DEFAULT_TASK
 from kkgym.physics.params import Model, TorusParams, preset
 
 Range = tuple[float, float]
@@ -81,7 +82,7 @@ class EnvConfig:
     """
 
     params: TorusParams | str = "default"
-    task: TaskSpec | str = "land_flat"
+    task: TaskSpec | str = DEFAULT_TASK
     control_dt: float = 0.025
     substeps: int = 3
     release_height: float = 1.0
