@@ -51,19 +51,80 @@ def _linear_schedule(initial: float) -> Any:
     return schedule
 
 
-def _eval_policy_kwargs(text: str) -> dict[str, Any]:
-    """zoo writes ``policy_kwargs`` as Python source (``"dict(net_arch=[64, 64])"``); evaluate it
-    with only ``dict`` and ``torch.nn`` in scope."""
-    import torch.nn as nn
+#: The torch.nn classes ``policy_kwargs`` may name (``activation_fn=nn.Tanh``): the element-wise
+#: activations. Anything else after ``nn.`` is refused, so that the text cannot reach a class's
+#: attributes or a module with side effects.
+POLICY_ACTIVATIONS = ("CELU", "ELU", "GELU", "Hardshrink", "Hardsigmoid", "Hardswish", "Hardtanh",
+                      "LeakyReLU", "LogSigmoid", "Mish", "PReLU", "RReLU", "ReLU", "ReLU6", "SELU",
+                      "SiLU", "Sigmoid", "Softplus", "Softshrink", "Softsign", "Tanh", "Tanhshrink")
+POLICY_KWARGS_FORMS = ("dict(key=value, ...) with keyword arguments, {...} / [...] / (...) literals, "
+                       "numbers, strings, True, False, None, and nn.NAME for a torch.nn activation ("
+                       + ", ".join(POLICY_ACTIVATIONS) + ")")
+
+
+def parse_policy_kwargs(text: str) -> dict[str, Any]:
+    """The zoo writes ``policy_kwargs`` as Python source (``"dict(net_arch=[64, 64])"``); read it
+    without running it: the syntax tree is walked and only the forms of
+    :data:`POLICY_KWARGS_FORMS` are turned into values (no other call, name, attribute, subscript,
+    comprehension or lambda). ValueError naming ``policy_kwargs``, the offending text and the
+    accepted forms otherwise."""
+
+    def refuse(why: str) -> ValueError:
+        return ValueError(f"policy_kwargs {text!r}: {why}; accepted: {POLICY_KWARGS_FORMS}")
+
+    def value(node: ast.expr) -> Any:
+        if isinstance(node, ast.Constant) and (
+                node.value is None or isinstance(node.value, (bool, int, float, str))):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            v = value(node.operand)
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                return -v if isinstance(node.op, ast.USub) else v
+        elif isinstance(node, ast.List):
+            return [value(e) for e in node.elts]
+        elif isinstance(node, ast.Tuple):
+            return tuple(value(e) for e in node.elts)
+        elif isinstance(node, ast.Dict):
+            out = {}
+            for k, v in zip(node.keys, node.values, strict=True):
+                if k is None:
+                    raise refuse("'**' in a dict literal is not accepted")
+                key = value(k)
+                if not isinstance(key, (str, int, float, bool, type(None))):
+                    raise refuse(f"{ast.unparse(k)!r} cannot be a dict key")
+                out[key] = value(v)
+            return out
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+            if node.args or any(k.arg is None for k in node.keywords):
+                raise refuse(f"{ast.unparse(node)!r}: dict() takes keyword arguments only")
+            return {k.arg: value(k.value) for k in node.keywords}
+        elif (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+              and node.value.id == "nn"):
+            return activation(node.attr, node)
+        raise refuse(f"{ast.unparse(node)!r} is not an accepted form")
+
+    def activation(name: str, node: ast.expr) -> Any:
+        if name not in POLICY_ACTIVATIONS:
+            raise refuse(f"{ast.unparse(node)!r} is not an accepted torch.nn activation")
+        import torch.nn as nn
+
+        cls = getattr(nn, name, None)
+        if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
+            raise refuse(f"{ast.unparse(node)!r} is not a torch.nn module in this torch")
+        return cls
 
     try:
-        value = eval(compile(ast.parse(text, mode="eval"), "<policy_kwargs>", "eval"),
-                     {"__builtins__": {}, "dict": dict, "nn": nn, "True": True, "False": False})
-    except Exception as err:
-        raise ValueError(f"policy_kwargs {text!r} is not a valid expression: {err}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"policy_kwargs must evaluate to a dict, got {value!r}")
-    return value
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError as err:
+        raise refuse(f"not a valid expression ({err.msg})") from None
+    out = value(tree.body)
+    if not isinstance(out, dict):
+        raise refuse(f"must be a dict, got {out!r}")
+    return out
+
+
+#: The former name (it evaluated the text; it no longer does).
+_eval_policy_kwargs = parse_policy_kwargs
 
 
 def parse_hyperparams(entry: Mapping[str, Any], algo: Algo, source: str = "<hyperparams>"
@@ -108,7 +169,7 @@ def parse_hyperparams(entry: Mapping[str, Any], algo: Algo, source: str = "<hype
         if isinstance(value, str) and value.startswith("lin_"):
             kwargs[key] = _linear_schedule(float(value[4:]))
         elif key == "policy_kwargs" and isinstance(value, str):
-            kwargs[key] = _eval_policy_kwargs(value)
+            kwargs[key] = parse_policy_kwargs(value)
         elif key == "train_freq" and isinstance(value, list):
             kwargs[key] = tuple(value)
         else:
