@@ -73,6 +73,38 @@ import numpy as np
 from numba.core import caching
 from numba.core.serialize import dumps
 
+#: numba's private caching API that kkgym's cache subclasses and calls (class -> attributes); it
+#: is not numba's public interface and may change in any release, so pyproject.toml pins numba to
+#: the minor series tested (TESTED_NUMBA) and an import on another numba without them fails here,
+#: naming the version, instead of somewhere inside a compile.
+TESTED_NUMBA = "numba>=0.68,<0.69"
+_NUMBA_PRIVATE = {
+    "_CacheLocator": ("get_cache_path", "get_source_stamp", "get_disambiguator", "from_function"),
+    "CompileResultCacheImpl": ("get_filename_base", "locator", "filename_base"),
+    "IndexDataCacheFile": ("_load_index", "_save_index", "_save_data", "_data_name", "save"),
+    "FunctionCache": ("load_overload", "save_overload", "_index_key"),
+}
+
+
+def _check_numba_private(module: Any = caching) -> None:
+    """ImportError naming numba's version when ``module`` (numba.core.caching) lacks a class or
+    method kkgym's cache builds on."""
+    missing = []
+    for name, attrs in _NUMBA_PRIVATE.items():
+        cls = getattr(module, name, None)
+        if cls is None:
+            missing.append(name)
+        else:
+            missing += [f"{name}.{attr}" for attr in attrs if not hasattr(cls, attr)]
+    if missing:
+        raise ImportError(
+            f"kkgym's compile cache subclasses numba's private caching classes, and numba "
+            f"{nb.__version__} lacks {', '.join(missing)} (in numba.core.caching); kkgym is "
+            f"tested with {TESTED_NUMBA}: pip install \"{TESTED_NUMBA}\"")
+
+
+_check_numba_private()
+
 try:  # the lock is advisory and POSIX-only; elsewhere saves are as numba's own
     import fcntl
 except ImportError:  # pragma: no cover - Windows
@@ -292,27 +324,33 @@ class _LockedIndex(caching.IndexDataCacheFile):
 
 
 _WARNED: set[str] = set()
-#: Printed once per process, at the first compile: a first step that compiles for half a minute or
-#: more must not look hung. The times are benchmarks/cold_start.py's on 2 otherwise idle cores
-#: (make + reset + step, the integrator compiled ahead: 14-19 s for one env, 24-36 s for a vector
-#: env of 1024, measured 2026-12-17 at two hours; the machine's speed moves them by half).
-COMPILE_MESSAGE = ("kkgym: compiling its numba code for this machine, once per version of its "
-                   "source (15-25 s for one env, 25-45 s for 1024, on 2 cores; later runs load "
-                   "it in seconds) into {folder} "
-                   "(`kkgym cache` shows it, `kkgym cache --clear` clears it)")
+#: Printed once per process, at its first compile: a first step that compiles for half a minute
+#: must not look hung. It says what it compiles first and that it is once per process, not once
+#: for good: the cache holds only what has run, so a later process that uses a part not compiled
+#: yet (another task, integrator or kind of env) compiles that part, and says so again. The times
+#: are docs/robustness.md section 7's, benchmarks/cold_start.py on 2 idle cores (make + reset +
+#: step, the integrator compiled ahead: 13.9-15.1 s for one env, 24.2-27.8 s for a vector env of
+#: 1024, and 18.6-18.8 s and 31.7-36.1 s at a slower hour): "14-19 s", "24-36 s".
+COMPILE_MESSAGE = ("kkgym: compiling numba code for this machine, starting with {function} (a "
+                   "first step: 14-19 s for one env, 24-36 s for a vector env of 1024, on 2 "
+                   "cores). It is cached in {folder} (`kkgym cache` shows it, `kkgym cache "
+                   "--clear` clears it): later runs load it in seconds, and compile only the "
+                   "parts not used before (another task, integrator or kind of env), with this "
+                   "message again")
 _ANNOUNCED = False
 
 
-def _announce_compile() -> None:
+def _announce_compile(function: str = "kkgym's code") -> None:
     """Say once per process, on the ``kkgym`` logger (WARNING, so that it shows without any logging
     set up; ``logging.getLogger("kkgym").setLevel(logging.ERROR)`` silences it), that a compile
-    starts, how long it takes and where its result goes."""
+    starts (of ``function`` first), how long it takes and where its result goes."""
     global _ANNOUNCED
     if not _ANNOUNCED:
         _ANNOUNCED = True
         import logging
 
-        logging.getLogger("kkgym").warning(COMPILE_MESSAGE.format(folder=cache_folder()))
+        logging.getLogger("kkgym").warning(COMPILE_MESSAGE.format(function=function,
+                                                                  folder=cache_folder()))
 
 
 def _warn_once(what: str, err: BaseException) -> None:
@@ -354,7 +392,8 @@ class _Cache(caching.FunctionCache):
             _warn_once("read", err)
             found = None
         if found is None:
-            _announce_compile()
+            f = self._py_func
+            _announce_compile(f"{f.__module__}.{getattr(f, '__qualname__', f.__name__)}")
         return found
 
     def save_overload(self, sig: Any, data: Any) -> None:
