@@ -1,5 +1,6 @@
 """The first compile of a process says so, once, on the ``kkgym`` logger (issue 16): what, how
-long, where the cache is; a process that loads everything from the cache says nothing."""
+long, where the cache is, and that a part not used before compiles later (issue 29: it had
+promised "once per version"); a process that loads everything from the cache says nothing."""
 
 from __future__ import annotations
 
@@ -42,8 +43,15 @@ def test_first_compile_is_announced_once_then_never(tmp_path: Path) -> None:
     folder = cold.stdout.split()[-1]
     lines = [line for line in cold.stderr.splitlines() if "kkgym: compiling" in line]
     assert len(lines) == 1, cold.stderr
-    assert folder in lines[0] and "kkgym cache" in lines[0]
-    assert re.search(r"\d+-\d+ s for one env, \d+-\d+ s for 1024", lines[0]), lines[0]  # how long
+    line = lines[0]
+    assert folder in line and "kkgym cache" in line
+    # what it compiles first: a compiled function of the package, by its qualified name
+    assert re.search(r"starting with kkgym\.[\w.]+", line), line
+    # how long, as docs/robustness.md section 7 measured it
+    assert "14-19 s for one env, 24-36 s for a vector env of 1024, on 2 cores" in line, line
+    # and no promise that it is the last: parts not used before compile later, saying so again
+    assert "once per version" not in line
+    assert "compile only the parts not used before" in line and "with this message again" in line
     warm = _run(tmp_path)
     assert warm.stdout.split()[-1] == folder
     assert "compiling" not in warm.stderr, warm.stderr
