@@ -19,7 +19,19 @@ NATIVE_VECTOR_ENTRY = "kkgym.envs.vector:FallingTorusVectorEnv"
 
 
 def check_env_id(env_id: str) -> gym.envs.registration.EnvSpec:
-    """The registration of ``env_id``, or a ValueError listing the kkgym ids."""
+    """The registration of ``env_id``, or a ValueError listing the kkgym ids. ``MODULE:ID`` is
+    Gymnasium's form for an id that importing MODULE registers (as ``gym.make`` reads it): the
+    module is imported, then ID looked up."""
+    module, colon, name = env_id.rpartition(":")
+    if colon:
+        import importlib
+
+        try:
+            importlib.import_module(module)
+        except ImportError as err:
+            raise ValueError(f"environment id {env_id!r}: importing {module!r}, which should "
+                             f"register {name!r}, failed: {err}") from None
+        env_id = name
     try:
         return gym.spec(env_id)
     except gym.error.Error:
