@@ -14,7 +14,9 @@ policies for the RL Zoo.
 A policy (``--policy``) is ``pretrained`` (the shipped policy of ``--algo``, default ppo), a
 heuristic by name with optional arguments (``zero``, ``random``, ``pd``, ``pd:kp=5,kd=2``,
 ``zigzag_tilt``, ...: ``kkgym list`` names them), or a saved stable-baselines3 model, ``PATH.zip``
-(algorithm ``--algo``) or ``ALGO:PATH``. Watching, recording and evaluating need the ``render``
+(algorithm ``--algo``, else the one the file names) or ``ALGO:PATH``. ``kkgym evaluate``
+resets episode k with seed 10000 + k by default: the held-out seeds of the README's tables and the
+model cards (training resets use 0, 1, ...). Watching, recording and evaluating need the ``render``
 and, for trained policies, the ``train`` extra.
 """
 
@@ -36,9 +38,11 @@ DEFAULT_WIDTH = 480
 
 
 # ----- policies ----------------------------------------------------------------------------------
-def resolve_policy(spec: str, env_id: str, algo: str = "ppo", seed: int = 0) -> tuple[str, Any]:
-    """(label, controller) for a ``--policy`` spec (see the module docstring); ValueError for an
-    unknown ``env_id`` or spec."""
+def resolve_policy(spec: str, env_id: str, algo: str | None = None, seed: int = 0
+                   ) -> tuple[str, Any]:
+    """(label, controller) for a ``--policy`` spec (see the module docstring); ``algo`` is that of
+    ``pretrained`` (default ppo) and of a ``PATH.zip`` (default: the one the file names).
+    ValueError for an unknown ``env_id`` or spec."""
     from kkgym.control.env_ids import check_env_id
     from kkgym.control.evaluate import make_controller
     from kkgym.control.models import Algo, SB3Controller
@@ -48,10 +52,11 @@ def resolve_policy(spec: str, env_id: str, algo: str = "ppo", seed: int = 0) -> 
     if spec == "pretrained":
         import kkgym.pretrained
 
-        return f"{algo} (pretrained)", kkgym.pretrained.load(env_id, algo)
+        return f"{algo or 'ppo'} (pretrained)", kkgym.pretrained.load(env_id, algo or "ppo")
     head = spec.partition(":")[0]
     if spec.endswith(".zip") and head.lower() not in {a.value for a in Algo}:
-        return f"{algo}:{Path(spec).stem}", SB3Controller.load(algo, spec)
+        ctrl = SB3Controller.load(algo, spec)  # algo None: the archive's own
+        return f"{ctrl.name.partition(':')[0]}:{Path(spec).stem}", ctrl
     return spec, make_controller(spec, env_id, seed)
 
 
@@ -176,7 +181,6 @@ def cmd_list(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import kkgym
-    from kkgym.control.heuristics import Heuristic
 
     print("environment ids:")
     for env_id, (kwargs, steps) in kkgym.ENV_IDS.items():
@@ -194,9 +198,23 @@ def cmd_list(args: argparse.Namespace) -> int:
                   f"[{100 * lo:.1f}, {100 * hi:.1f}] on {p.episodes} held-out episodes")
     except ValueError as err:
         print(f"  (none: {err})")
-    print("heuristics (--policy NAME or NAME:key=value,...): "
-          + ", ".join(h.value for h in Heuristic))
+    print("heuristics (--policy NAME or NAME:key=value,...), with the tasks they are for:")
+    for h, tasks in heuristic_tasks().items():
+        print(f"  {h:18s} {', '.join(tasks) if tasks else '(none of the shipped tasks)'}")
     return 0
+
+
+def heuristic_tasks() -> dict[str, list[str]]:
+    """Each heuristic's name -> the tasks it is meant for (the tasks that list it; each task's
+    heuristics are also the rows beside its trained policies in the README's tables)."""
+    from kkgym.control.evaluate import TASK_HEURISTICS
+    from kkgym.control.heuristics import Heuristic
+
+    out: dict[str, list[str]] = {h.value: [] for h in Heuristic}
+    for task, specs in TASK_HEURISTICS.items():
+        for spec in specs:
+            out.setdefault(spec.partition(":")[0], []).append(task)
+    return out
 
 
 def cmd_watch(args: argparse.Namespace) -> int:
@@ -286,20 +304,26 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    sub.add_parser("list", help="the environment ids, pretrained policies and heuristics"
-                   ).set_defaults(run=cmd_list)
+    sub.add_parser("list", help="the environment ids, pretrained policies and heuristics (with "
+                   "their tasks)").set_defaults(run=cmd_list)
 
-    def policy_args(p: argparse.ArgumentParser, many: bool) -> None:
-        p.add_argument("env_id", help="a registered id, e.g. FallingTorus-v0")
+    def policy_args(p: argparse.ArgumentParser, many: bool, seed: int, seed_help: str) -> None:
+        p.add_argument("env_id", help="a registered id, e.g. FallingTorus-v0, or MODULE:ID for an "
+                                      "id that importing MODULE registers")
         p.add_argument("--policy", nargs="+" if many else None,
                        default=["pretrained"] if many else "pretrained",
                        help="pretrained, a heuristic (zero, pd, pd:kp=5, ...), PATH.zip or ALGO:PATH")
-        p.add_argument("--algo", default="ppo", help="algorithm of 'pretrained' and of PATH.zip")
-        p.add_argument("--seed", type=int, default=0, help="reset seed (episode k: seed + k)")
+        p.add_argument("--algo", default=None,
+                       help="algorithm of 'pretrained' (default ppo) and of PATH.zip (default: "
+                            "the one the file names)")
+        p.add_argument("--seed", type=int, default=seed, help=seed_help)
 
-    w = sub.add_parser("watch", help="show a policy's episodes, or record them (--gif, --video)")
-    policy_args(w, many=False)
-    w.add_argument("--episodes", type=int, default=1)
+    from kkgym._cli_help import HelpFormatter
+
+    w = sub.add_parser("watch", help="show a policy's episodes, or record them (--gif, --video)",
+                       formatter_class=HelpFormatter)
+    policy_args(w, many=False, seed=0, seed_help="reset seed (episode k: seed + k)")
+    w.add_argument("--episodes", type=int, default=1, help="episodes to show or record")
     w.add_argument("--gif", default=None, metavar="OUT.gif", help="record to an animated GIF")
     w.add_argument("--video", default=None, metavar="OUT.mp4", help="record to a video (moviepy)")
     w.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frames per second of a recording")
@@ -308,9 +332,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--max-steps", type=int, default=None, help="stop an episode after this many steps")
     w.set_defaults(run=cmd_watch)
 
-    e = sub.add_parser("evaluate", help="evaluate policies on the same seeded episodes")
-    policy_args(e, many=True)
-    e.add_argument("--episodes", type=int, default=100)
+    e = sub.add_parser("evaluate", help="evaluate policies on the same seeded episodes",
+                       formatter_class=HelpFormatter)
+    # README_SEED, not imported: kkgym.control.evaluate imports numba, and --help should be quick
+    policy_args(e, many=True, seed=10_000,
+                seed_help="episode k is reset with seed + k (held-out seeds by default, as in "
+                          "the README's tables and the model cards; training uses 0, 1, ...)")
+    e.add_argument("--episodes", type=int, default=100, help="episodes per policy")
     e.add_argument("--out", default=None, help="folder for evaluation.{md,json,csv}")
     e.set_defaults(run=cmd_evaluate)
 
@@ -330,10 +358,25 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: Exit status when the reader of the output went away (``kkgym list | head -3``): 128 + SIGPIPE,
+#: what the shell reports for a program that SIGPIPE ends.
+EXIT_BROKEN_PIPE = 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return int(args.run(args))
+        code = int(args.run(args))
+        sys.stdout.flush()  # here, where a closed pipe can be caught, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        # Python's recipe (the signal module's docs): point stdout at devnull so that the flush at
+        # exit does not fail again, and exit quietly.
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ValueError, ImportError, RuntimeError) as err:
         print(f"kkgym {args.command}: error: {err}", file=sys.stderr)
         return 2

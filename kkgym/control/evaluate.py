@@ -7,14 +7,21 @@ disturbance as long as the episode lasts): differences between rows of the table
 Command line::
 
     python -m kkgym.control.evaluate --task FallingTorus-v0 --controllers zero random pd \\
-        ppo:runs/<run>/model.zip --episodes 200 --seed 0 --out results/
+        ppo:runs/<run>/model.zip --episodes 200 --out results/
     python -m kkgym.control.evaluate --readme README.md      # the pretrained policies' table, in place
     python -m kkgym.control.evaluate --plot runs/<run>       # learning curve -> runs/<run>/learning_curve.png
 
+Episode k is reset with seed 10000 + k unless ``--seed`` says otherwise: the held-out seeds of the
+README's tables and the model cards (training resets start at 0, its periodic evaluations at
+1000000), so a trained policy is not scored on the starts it learned from.
+
 A controller spec is a heuristic name (``zero``, ``random``, ``pd``, ``sinusoidal``, ``rotating``,
 ``chaotic``), optionally with constructor arguments (``pd:kp=5,kd=2``), or ``algo:path`` for a saved
-SB3 model (``ppo``, ``sac``, ``td3``, ``a2c``); VecNormalize statistics saved beside the model
-(``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl``) are applied to its observations.
+SB3 model (``ppo``, ``sac``, ``td3``, ``a2c``); VecNormalize statistics saved with the model
+(``<stem>.vecnormalize.pkl`` or ``vecnormalize.pkl`` beside it, or the RL Zoo's
+``<env_id>/vecnormalize.pkl``) are applied to its observations, and a model trained on normalised
+observations whose statistics are missing is an error. The task may be ``MODULE:ID``, an id that
+importing MODULE registers.
 ``rllib:PATH`` is an RLlib PPO run folder or algorithm checkpoint (:mod:`kkgym.training.rllib`).
 """
 
@@ -385,7 +392,7 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
 
 
 def table_caption(task: str, episodes: int, seed: int) -> str:
-    target = target_regime(task) if task in _registry() else None
+    target = _target_or_none(task)  # None also for an id not registered (a table built by hand)
     what = (f"success: the path is classified `{target}` in each third after the 5 s release "
             f"transient; λ: the closed loop's largest finite-time Lyapunov exponent (twin runs)"
             + ("; chaotic and λ > 0: both on the same episode, λ beyond 1.96 standard errors and "
@@ -393,12 +400,6 @@ def table_caption(task: str, episodes: int, seed: int) -> str:
             "success: tilt ≤ 5° at contact")
     return (f"**{task}**: {episodes} episodes per controller, reset seeds {seed}…"
             f"{seed + episodes - 1} (the same for every controller); {what}.")
-
-
-def _registry() -> Any:
-    import gymnasium as gym
-
-    return gym.registry
 
 
 # ----- controllers -------------------------------------------------------------------------------
@@ -547,7 +548,7 @@ def evaluate_controllers(
     controllers: Mapping[str, Any] | Sequence[str],
     env_id: str,
     episodes: int = 100,
-    seed: int = 0,
+    seed: int = README_SEED,
     env_kwargs: Mapping[str, Any] | None = None,
     verbose: bool = False,
     lyapunov_episodes: int | None = None,
@@ -776,19 +777,23 @@ def plot_learning_curve(run_dir: str | Path, out: str | Path | None = None,
 
 # ----- command line ------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
+    from kkgym._cli_help import HelpFormatter
+
     p = argparse.ArgumentParser(
         prog="python -m kkgym.control.evaluate", description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--task", default="FallingTorus-v0", help="registered env id (default %(default)s)")
+        formatter_class=HelpFormatter)
+    p.add_argument("--task", default="FallingTorus-v0",
+                   help="registered env id, or MODULE:ID for one that importing MODULE registers")
     p.add_argument("--controllers", nargs="+", default=None,
                    help="controller specs: heuristic names (zero random pd ...) or algo:PATH "
                         "(default: the task's heuristics)")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes per controller (default 100; 200 with --readme)")
-    p.add_argument("--seed", type=int, default=None,
-                   help=f"episode k is reset with seed + k (default 0; {README_SEED} with --readme)")
+    p.add_argument("--seed", type=int, default=README_SEED,
+                   help="episode k is reset with seed + k (held-out seeds by default, as in the "
+                        "README's tables and the model cards; training uses 0, 1, ...)")
     p.add_argument("--env-kwargs", type=json.loads, default={},
-                   help='JSON of env arguments, e.g. \'{"disturbance": 0.0}\'')
+                   help='JSON of env arguments, e.g. \'{"disturbance": 0.0}\' (default: none)')
     p.add_argument("--lyapunov-episodes", type=int, default=None, metavar="N",
                    help="measure the largest Lyapunov exponent on the first N episodes (default: "
                         "all of them on a regime task, none on land-flat; 0: off)")
@@ -809,12 +814,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.readme:
             episodes = README_EPISODES if args.episodes is None else args.episodes
-            seed = README_SEED if args.seed is None else args.seed
-            return 0 if update_readme(args.readme, episodes, seed, verbose=True,
+            return 0 if update_readme(args.readme, episodes, args.seed, verbose=True,
                                       lyapunov_episodes=args.lyapunov_episodes) else 1
         specs = args.controllers or list(TASK_HEURISTICS.get(task_of(args.task), ("zero",)))
         episodes = 100 if args.episodes is None else args.episodes
-        ev = evaluate_controllers(specs, args.task, episodes, args.seed or 0, args.env_kwargs,
+        ev = evaluate_controllers(specs, args.task, episodes, args.seed, args.env_kwargs,
                                   verbose=True, lyapunov_episodes=args.lyapunov_episodes)
     except (ValueError, ImportError) as err:
         print(f"error: {err}", file=sys.stderr)
