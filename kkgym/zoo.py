@@ -6,8 +6,9 @@ in the Zoo's folder layout.
 ``ExperimentManager.default_vec_env_cls`` when it is set (its ``--vec-env`` offers only ``dummy``
 and ``subproc``). Importing this module sets it to :func:`native_vec_env`, so
 
+    HP=$(python -c "from kkgym.training import zoo_format; print(zoo_format.HYPERPARAMS_DIR)")
     python -m rl_zoo3.train --algo ppo --env FallingTorus-v0 --gym-packages kkgym.zoo \\
-        --conf-file kkgym/training/hyperparams/ppo.yml
+        --conf-file "$HP/ppo.yml"
 
 steps all ``n_envs`` envs in one compiled call (``kkgym.sb3.FallingTorusSB3VecEnv``) instead of
 ``n_envs`` separate Python envs in a ``DummyVecEnv``. :func:`native_vec_env` makes one env with the
