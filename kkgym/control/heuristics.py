@@ -202,13 +202,23 @@ class PDLeveler(Controller):
         NDArray[Any], Any
     ]:
         z = obs[:, VERTICAL].astype(np.float64)
-        w = obs[:, OMEGA].astype(np.float64)
-        s = np.where(z[:, 2] >= 0.0, 1.0, -1.0)
-        a = np.empty((obs.shape[0], ACT_DIM))
-        a[:, 0] = self.kp * s * -z[:, 1] - self.kd * w[:, 0]
-        a[:, 1] = self.kp * s * z[:, 0] - self.kd * w[:, 1]
-        a[:, 2] = -self.spin_damping * w[:, 2]
-        return a, state
+        return steer_axis(z, obs, self.kp, self.kd, self.spin_damping), state
+
+
+def steer_axis(n_b: NDArray[np.float64], obs: NDArray[np.float32], kp: float, kd: float,
+               spin_damping: float) -> NDArray[np.float64]:
+    """The PD law that brings the symmetry axis (either face: s = sign of the vertical's z3) onto
+    the unit direction ``n_b`` (N, 3) in body coordinates, damping the angular velocity W =
+    obs[3:6]: a = (kp s (-n_b2) - kd W1, kp s n_b1 - kd W2, -spin_damping W3). With n_b the
+    vertical it levels (:class:`PDLeveler`); with a world-frame target it tilts
+    (:class:`TiltTracker`)."""
+    w = obs[:, OMEGA].astype(np.float64)
+    s = np.where(obs[:, VERTICAL][:, 2].astype(np.float64) >= 0.0, 1.0, -1.0)
+    a = np.empty((obs.shape[0], ACT_DIM))
+    a[:, 0] = kp * s * -n_b[:, 1] - kd * w[:, 0]
+    a[:, 1] = kp * s * n_b[:, 0] - kd * w[:, 1]
+    a[:, 2] = -spin_damping * w[:, 2]
+    return a
 
 
 class OpenLoopTorque(Controller):
@@ -398,11 +408,14 @@ class ChaoticTorque(OpenLoopTorque):
 
 
 def _lorenz(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.array([LORENZ_SIGMA * (x[1] - x[0]), x[0] * (LORENZ_RHO - x[2]) - x[1],
-                     x[0] * x[1] - LORENZ_BETA * x[2]])
+    """The Lorenz vector field at one point (3,) or at each row of (N, 3)."""
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    return np.stack([LORENZ_SIGMA * (x1 - x0), x0 * (LORENZ_RHO - x2) - x1,
+                     x0 * x1 - LORENZ_BETA * x2], axis=-1)
 
 
 def _lorenz_rk4(x: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    """One RK4 step of the Lorenz system, of one point (3,) or of each row of (N, 3)."""
     k1 = _lorenz(x)
     k2 = _lorenz(x + 0.5 * h * k1)
     k3 = _lorenz(x + 0.5 * h * k2)
@@ -482,13 +495,7 @@ class TiltTracker(Controller):
         x, y, z = _world_frame(obs)
         hz = np.sqrt(np.clip(1.0 - (h * h).sum(axis=1), 0.0, 1.0))
         nb = h[:, :1] * x + h[:, 1:2] * y + hz[:, None] * z
-        w = obs[:, OMEGA].astype(np.float64)
-        s = np.where(z[:, 2] >= 0.0, 1.0, -1.0)
-        a = np.empty((obs.shape[0], ACT_DIM))
-        a[:, 0] = self.kp * s * -nb[:, 1] - self.kd * w[:, 0]
-        a[:, 1] = self.kp * s * nb[:, 0] - self.kd * w[:, 1]
-        a[:, 2] = -self.spin_damping * w[:, 2]
-        return a, new_state
+        return steer_axis(nb, obs, self.kp, self.kd, self.spin_damping), new_state
 
     @abc.abstractmethod
     def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
@@ -574,11 +581,11 @@ class ChaoticTilt(TiltTracker):
         # Start points: 1000 samples 0.05 Lorenz units apart, past a transient, on the attractor.
         x = np.array([[1.0, 1.0, 20.0]])
         for _ in range(int(_LORENZ_TRANSIENT / 0.01)):
-            x = _lorenz_rk4_batch(x, 0.01)
+            x = _lorenz_rk4(x, 0.01)
         pool = np.empty((1000, 3))
         for k in range(pool.shape[0]):
             for _ in range(5):
-                x = _lorenz_rk4_batch(x, 0.01)
+                x = _lorenz_rk4(x, 0.01)
             pool[k] = x[0]
         self._pool = pool
 
@@ -603,7 +610,7 @@ class ChaoticTilt(TiltTracker):
         h_target = np.clip((x[:, :2] - _LORENZ_CENTRE[:2]) / _LORENZ_SCALE[:2], -1.0, 1.0)
         h = self.control_dt * self.time_scale / _LORENZ_SUBSTEPS
         for _ in range(_LORENZ_SUBSTEPS):
-            x = _lorenz_rk4_batch(x, h)
+            x = _lorenz_rk4(x, h)
         return math.sin(math.radians(self.amplitude_deg)) * h_target, x
 
     def target(self, steps: NDArray[np.int64], start: NDArray[np.bool_],
@@ -641,19 +648,6 @@ class ChaotifyingTilt(TiltTracker):
                obs: NDArray[np.float32]) -> NDArray[np.float64]:
         v = 0.25 * world_horizontal_velocity(obs)  # m/s
         return math.sin(math.radians(self.amplitude_deg)) * np.sin(v / self.epsilon)
-
-
-def _lorenz_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.stack([LORENZ_SIGMA * (x[:, 1] - x[:, 0]), x[:, 0] * (LORENZ_RHO - x[:, 2]) - x[:, 1],
-                     x[:, 0] * x[:, 1] - LORENZ_BETA * x[:, 2]], axis=1)
-
-
-def _lorenz_rk4_batch(x: NDArray[np.float64], h: float) -> NDArray[np.float64]:
-    k1 = _lorenz_batch(x)
-    k2 = _lorenz_batch(x + 0.5 * h * k1)
-    k3 = _lorenz_batch(x + 0.5 * h * k2)
-    k4 = _lorenz_batch(x + h * k3)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 _FACTORIES: dict[Heuristic, type[Controller]] = {
