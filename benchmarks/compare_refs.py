@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # this checkout's kkgym (its median interval), not another install
+    sys.path.insert(1, str(ROOT))
 
 #: benchmark -> (figure, True when larger is faster).
 FIGURES = {
@@ -56,25 +58,19 @@ def export(ref: str, dest: Path) -> Path:
 
 
 def median_interval(values: list[float], level: float = 0.95) -> tuple[float, float]:
-    """A distribution-free confidence interval for the median of ``values``.
-
-    The interval ``[x_(k), x_(n+1-k)]`` of the sorted values, with the largest k for which the
-    chance that fewer than k of n values fall below the median, P(Binomial(n, 1/2) < k), is at most
-    (1 - level) / 2. Needs n >= 6 at level 0.95; smaller samples raise ValueError.
+    """A distribution-free confidence interval for the median of ``values``: the order statistics
+    of :func:`kkgym.regimes.median_interval` (one implementation for the package and the
+    benchmarks). Needs n >= 6 at level 0.95; smaller samples, for which no order statistics
+    reach the level, raise ValueError.
     """
-    n = len(values)
     if not 0.0 < level < 1.0:
         raise ValueError(f"level={level!r} is out of range: it must be in (0, 1)")
-    tail, k, below = (1.0 - level) / 2.0, 0, 0.0
-    while k < n // 2:
-        below += math.comb(n, k) / 2.0**n  # P(Binomial(n, 1/2) <= k)
-        if below > tail:
-            break
-        k += 1
-    if k == 0:
-        raise ValueError(f"{n} values are too few for a {level:.0%} interval of the median")
-    xs = sorted(values)
-    return xs[k - 1], xs[n - k]
+    from kkgym.regimes import median_interval as order_statistics_interval
+
+    _, lo, hi = order_statistics_interval(values, float(level))
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"{len(values)} values are too few for a {level:.0%} interval of the median")
+    return lo, hi
 
 
 def interval_text(values: list[float]) -> str:

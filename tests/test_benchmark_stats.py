@@ -44,6 +44,15 @@ def test_median_interval_refuses_what_it_cannot_answer(values: list[float], leve
         median_interval(values, level)
 
 
+def test_the_benchmarks_interval_is_the_packages() -> None:
+    """One implementation: compare_refs (and pingpong through it) use kkgym.regimes'."""
+    from kkgym.regimes import median_interval as package_interval
+
+    for n in range(6, 60):
+        xs = list(np.random.default_rng(n).normal(size=n))
+        assert median_interval(xs) == package_interval(xs)[1:]
+
+
 def test_interval_text_gives_the_interval_only_where_there_is_one() -> None:
     from compare_refs import interval_text
 

@@ -25,11 +25,11 @@ import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import binom
 
 FloatArray = NDArray[np.float64]
 
@@ -437,13 +437,16 @@ def _result(rates: list[float], interval: float, end: str, seed: int) -> Lyapuno
 
 
 def median_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float, float, float]:
-    """The median of ``values`` and its distribution-free confidence interval (order statistics:
-    the ranks whose binomial(n, 1/2) probabilities bracket the median, as in Conover, Practical
-    Nonparametric Statistics, 3rd ed., section 3.2). NaN values are dropped.
+    """The median of ``values`` and its distribution-free confidence interval: the order statistics
+    ``[x_(k), x_(n+1-k)]`` with the largest k such that P(Binomial(n, 1/2) <= k - 1) <=
+    (1 - confidence) / 2, which cover the median with chance 1 - 2 P(B <= k - 1) >= confidence
+    whatever the distribution (Conover, Practical Nonparametric Statistics, 3rd ed., section 3.2).
+    The binomial tail is summed in exact integers. NaN values are dropped.
 
     Returns:
-        (median, low, high); NaN for no values; the interval is the whole range when n is too
-        small for the confidence asked.
+        (median, low, high); NaN for no values. When n is too small for the confidence asked
+        (n <= 5 at 95 %: even the whole range covers the median with chance only 1 - 2^(1-n)), no
+        order statistics give it, and the interval is (-inf, inf).
     """
     if not (isinstance(confidence, float) and 0.0 < confidence < 1.0):
         raise ValueError(f"confidence must be a float in (0, 1), got {confidence!r}")
@@ -452,11 +455,22 @@ def median_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float,
     n = v.size
     if n == 0:
         return (math.nan, math.nan, math.nan)
-    alpha = 1.0 - confidence
-    lo_rank = int(binom.ppf(alpha / 2.0, n, 0.5))  # P(B <= lo_rank - 1) <= alpha / 2
-    lo = max(lo_rank - 1, 0)
-    hi = min(n - 1 - lo, n - 1)
-    return (float(np.median(v)), float(v[lo]), float(v[hi]))
+    k = _median_rank(n, confidence)
+    if k == 0:
+        return (float(np.median(v)), -math.inf, math.inf)
+    return (float(np.median(v)), float(v[k - 1]), float(v[n - k]))
+
+
+def _median_rank(n: int, confidence: float) -> int:
+    """The largest k <= (n + 1) // 2 with P(Binomial(n, 1/2) <= k - 1) <= (1 - confidence) / 2,
+    in exact arithmetic (0: none)."""
+    tail = Fraction(1.0 - confidence) / 2 * 2**n  # the allowed tail, in counts of the 2^n outcomes
+    below, c, k = 0, 1, 0  # below = sum_{j < k} C(n, j); c = C(n, k)
+    while k < (n + 1) // 2 and below + c <= tail:
+        below += c
+        c = c * (n - k) // (k + 1)
+        k += 1
+    return k
 
 
 __all__ = [

@@ -317,6 +317,33 @@ def test_median_interval_is_the_order_statistic_interval() -> None:
         median_interval([1.0], confidence=95)
 
 
+@pytest.mark.parametrize("n", range(5, 21))
+@pytest.mark.parametrize("confidence", [0.95, 0.9, 0.99])
+def test_median_interval_against_the_binomial_for_small_samples(n: int, confidence: float) -> None:
+    """[x_(k), x_(n+1-k)] covers the median with chance 1 - 2 P(B <= k - 1), B ~ Binomial(n, 1/2):
+    the interval is the tightest whose chance reaches the level, and none when even the whole
+    range falls short (n = 5 at 95 %: 1 - 2/32 = 0.9375; the former code gave the range)."""
+    from scipy.stats import binom
+
+    xs = np.random.default_rng(n).permutation(np.arange(1.0, n + 1.0))
+    med, lo, hi = median_interval(xs, confidence)
+    assert med == np.median(xs)
+    if 1.0 - 2.0 * binom.cdf(0, n, 0.5) < confidence:  # not even [x_(1), x_(n)]
+        assert (lo, hi) == (-math.inf, math.inf)
+        return
+    k = int(lo)  # lo is the k-th smallest value
+    assert hi == n + 1 - k  # the k-th largest
+    assert 1.0 - 2.0 * binom.cdf(k - 1, n, 0.5) >= confidence
+    assert k == (n + 1) // 2 or 1.0 - 2.0 * binom.cdf(k, n, 0.5) < confidence
+
+
+def test_median_interval_of_too_few_values_is_unbounded() -> None:
+    for n in range(1, 6):
+        med, lo, hi = median_interval(np.arange(float(n)))
+        assert med == (n - 1) / 2 and (lo, hi) == (-math.inf, math.inf)
+    assert median_interval(np.arange(6.0)) == (2.5, 0.0, 5.0)  # coverage 1 - 2/64 = 0.969
+
+
 def test_arguments_are_validated() -> None:
     ctrl = Feedback(lambda x: -K * x)
     for kw, name in [({"perturbation": 0.0}, "perturbation"),
