@@ -245,14 +245,16 @@ def _opt_float(v: Any) -> float | None:
 
 # ----- summaries ---------------------------------------------------------------------------------
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default)."""
+    """Wilson score interval of a binomial proportion (95 % by default; ``z`` is the normal
+    quantile of the two-sided level), by scipy (``binomtest(k, n).proportion_ci(method="wilson")``);
+    (0, 1) when there are no trials."""
     if n <= 0:
         return (0.0, 1.0)
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(n)).proportion_ci(
+        confidence_level=math.erf(z / math.sqrt(2.0)), method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 @dataclass

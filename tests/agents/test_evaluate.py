@@ -25,6 +25,37 @@ def test_wilson_interval_known_values() -> None:
     assert E.wilson_interval(10, 10)[1] == pytest.approx(1.0)
 
 
+def _hand_wilson(k: int, n: int, z: float) -> tuple[float, float]:
+    """The interval as it was written out by hand before scipy's replaced it."""
+    import math
+
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def test_wilson_interval_is_scipys_and_the_same_as_the_hand_written_one() -> None:
+    import json
+
+    # every figure of the tables: the manifest's held-out evaluations (the README's tables) ...
+    manifest = json.loads((E.PRETRAINED_DIR / "manifest.json").read_text())
+    for entry in manifest["policies"]:
+        ev = entry["eval"]
+        k = round(ev["success_rate"] * ev["episodes"])
+        assert E.wilson_interval(k, ev["episodes"]) == pytest.approx(ev["success_ci95"], abs=1e-12)
+    # ... and every k of n up to 200, at 95 % and at z = 2.576 (test_pretrained's 99 %)
+    for z in (E.Z95, 2.576):
+        for n in (1, 2, 5, 30, 100, 200):
+            for k in range(n + 1):
+                assert E.wilson_interval(k, n, z) == pytest.approx(_hand_wilson(k, n, z), abs=1e-12)
+    # edges: none and all succeed, no trials
+    assert E.wilson_interval(0, 200)[0] == 0.0 and E.wilson_interval(200, 200)[1] == 1.0
+    assert E.wilson_interval(0, 0) == (0.0, 1.0)
+    assert all(type(x) is float for x in E.wilson_interval(3, 7))
+
+
 def test_vector_runner_equals_single_env_loop() -> None:
     """Episode k of the batched runner is the single env reset with seed + k, step for step."""
     pd = H.PDLeveler()
