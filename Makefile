@@ -22,11 +22,24 @@ train: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadfile
 
+# The two benchmarks that print ratios against a baseline run in the same process (so the shared
+# machine's load falls on both): env_speed.py a-e (single env vs Pendulum, 1024 envs vs CartPole's
+# vector env, the integrator vs solve_ivp, SB3 PPO vs Pendulum, scaling in N and substeps) and
+# kernel_speed.py (the physics kernel vs a numpy RK4). 75 s on 2 cores with a warm compile cache
+# (env_speed 66 s, kernel_speed 8 s, measured 24 December 2026; a cold cache adds about a minute
+# of compiling). The commands are here rather than in a benchmarks/run_all.py so that
+# `make -n bench` shows them and each script keeps its own options;
+# the others (cold_start, compare_refs, pingpong, instructions, soak, rllib_throughput,
+# regime_confusion) answer narrower questions, take long or need a base ref, and are run by hand.
+# Results go to BENCH_OUT, not over the committed benchmarks/results (BENCH_OUT=benchmarks/results
+# to update those).
+BENCH_OUT ?= runs/bench
 bench: $(STAMP)
-	$(PY) benchmarks/run_all.py
+	$(PY) benchmarks/env_speed.py --out $(BENCH_OUT)
+	$(PY) benchmarks/kernel_speed.py --out $(BENCH_OUT)/kernel_speed.json
 
 lint: $(STAMP)
-	$(PY) -m ruff check kkgym agents tests train.py benchmarks scripts
+	$(PY) -m ruff check kkgym tests train.py benchmarks scripts
 	$(PY) -m mypy kkgym
 
 # Every file in docs/img, redrawn by the commands that the pages showing them name
