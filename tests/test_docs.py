@@ -120,11 +120,20 @@ def test_python_block_runs(block: Block, tmp_path: Path) -> None:
 
 
 # ----- shell blocks --------------------------------------------------------------------------------
+#: A command substitution ``$(...)`` (one level of parentheses inside, as in ``print(x)``).
+SUBSTITUTION = re.compile(r"\$\(((?:[^()]|\([^()]*\))*)\)")
+
+
 def commands(block: Block) -> list[list[str]]:
     """The commands of a bash block: continuation lines joined, comments dropped, split at
-    ``&&``, ``||``, ``;`` and ``|``, leading ``VAR=value`` and ``timeout N`` removed."""
+    ``&&``, ``||``, ``;`` and ``|``, leading ``VAR=value`` and ``timeout N`` removed; the command
+    of a ``$(...)`` substitution is one more command, before the one it is in."""
     out = []
+    lines = []
     for line in block.code.replace("\\\n", " ").splitlines():
+        inner = SUBSTITUTION.findall(line)
+        lines += [*inner, SUBSTITUTION.sub("SUBSTITUTED", line)]
+    for line in lines:
         lex = shlex.shlex(line, posix=True, punctuation_chars=";&|")
         lex.whitespace_split = True
         lex.commenters = "#"
@@ -197,7 +206,12 @@ def check_command(cmd: list[str], where: str) -> None:
         assert not sub.startswith("-"), f"{where}: `{' '.join(cmd)}` names no subcommand"
         _options_exist(cmd, (sys.executable, "-m", "kkgym", sub), where)
     elif head in ("python", "python3"):
-        if rest[0] == "-m":
+        if rest[0] == "-c":  # runs as a user's would, outside the checkout
+            r = subprocess.run([sys.executable, "-c", rest[1]], cwd=Path.home(), capture_output=True,
+                               text=True, timeout=TIMEOUT_S,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)})
+            assert r.returncode == 0, f"{where}: `{' '.join(cmd)}` failed:\n{r.stderr[-2000:]}"
+        elif rest[0] == "-m":
             module = rest[1]
             if module == "kkgym":
                 return check_command(["kkgym", *rest[2:]], where)
@@ -238,6 +252,10 @@ def test_shell_checker_catches_what_does_not_exist() -> None:
     assert commands(Block(ROOT, 1, "bash", (), "A=1 timeout 9 make test && kkgym list  # c\n"
                                                 "python x.py \\\n  --a 1 | tee y\n")) == \
         [["make", "test"], ["kkgym", "list"], ["python", "x.py", "--a", "1"], ["tee", "y"]]
+    assert commands(Block(ROOT, 1, "bash", (), 'D=$(python -c "print(1)")\nls "$D/x"\n')) == \
+        [["python", "-c", "print(1)"], ["ls", "$D/x"]]
+    with pytest.raises(AssertionError, match="failed"):
+        check_command(["python", "-c", "import kkgym.nosuch"], where)
 
 
 # ----- figures -------------------------------------------------------------------------------------
