@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -108,7 +109,11 @@ def test_regime_tasks_report_the_lyapunov_exponent(tmp_path: Path) -> None:
     assert zero.lyapunov_episodes == chaos.lyapunov_episodes == 2
     assert [e.lyapunov is not None for e in ev.records["zero"]] == [True, True, False]
     assert abs(zero.lyapunov_median) < 0.02 and zero.chaos_confirmed_rate == 0.0
-    assert chaos.lyapunov_ci95[0] > 1.0 and chaos.lyapunov_positive_rate == 1.0
+    lam = [e.lyapunov for e in ev.records["chaotifying_tilt"][:2]]
+    assert min(lam) > 1.0 and chaos.lyapunov_median > 1.0 and chaos.lyapunov_positive_rate == 1.0
+    # two episodes are too few for a 95 % interval of the median (the whole range covers it with
+    # chance 1/2): unbounded, not [min, max]
+    assert chaos.lyapunov_ci95 == (-math.inf, math.inf) and not chaos.induces_chaos
     assert chaos.chaos_confirmed_rate == sum(e.regime == "chaotic" for e in
                                              ev.records["chaotifying_tilt"][:2]) / 2
     md = ev.markdown()
