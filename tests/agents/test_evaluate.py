@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -23,6 +24,37 @@ def test_wilson_interval_known_values() -> None:
     lo, hi = E.wilson_interval(0, 20)
     assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
     assert E.wilson_interval(10, 10)[1] == pytest.approx(1.0)
+
+
+def _hand_wilson(k: int, n: int, z: float) -> tuple[float, float]:
+    """The interval as it was written out by hand before scipy's replaced it."""
+    import math
+
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def test_wilson_interval_is_scipys_and_the_same_as_the_hand_written_one() -> None:
+    import json
+
+    # every figure of the tables: the manifest's held-out evaluations (the README's tables) ...
+    manifest = json.loads((E.PRETRAINED_DIR / "manifest.json").read_text())
+    for entry in manifest["policies"]:
+        ev = entry["eval"]
+        k = round(ev["success_rate"] * ev["episodes"])
+        assert E.wilson_interval(k, ev["episodes"]) == pytest.approx(ev["success_ci95"], abs=1e-12)
+    # ... and every k of n up to 200, at 95 % and at z = 2.576 (test_pretrained's 99 %)
+    for z in (E.Z95, 2.576):
+        for n in (1, 2, 5, 30, 100, 200):
+            for k in range(n + 1):
+                assert E.wilson_interval(k, n, z) == pytest.approx(_hand_wilson(k, n, z), abs=1e-12)
+    # edges: none and all succeed, no trials
+    assert E.wilson_interval(0, 200)[0] == 0.0 and E.wilson_interval(200, 200)[1] == 1.0
+    assert E.wilson_interval(0, 0) == (0.0, 1.0)
+    assert all(type(x) is float for x in E.wilson_interval(3, 7))
 
 
 def test_vector_runner_equals_single_env_loop() -> None:
@@ -77,7 +109,11 @@ def test_regime_tasks_report_the_lyapunov_exponent(tmp_path: Path) -> None:
     assert zero.lyapunov_episodes == chaos.lyapunov_episodes == 2
     assert [e.lyapunov is not None for e in ev.records["zero"]] == [True, True, False]
     assert abs(zero.lyapunov_median) < 0.02 and zero.chaos_confirmed_rate == 0.0
-    assert chaos.lyapunov_ci95[0] > 1.0 and chaos.lyapunov_positive_rate == 1.0
+    lam = [e.lyapunov for e in ev.records["chaotifying_tilt"][:2]]
+    assert min(lam) > 1.0 and chaos.lyapunov_median > 1.0 and chaos.lyapunov_positive_rate == 1.0
+    # two episodes are too few for a 95 % interval of the median (the whole range covers it with
+    # chance 1/2): unbounded, not [min, max]
+    assert chaos.lyapunov_ci95 == (-math.inf, math.inf) and not chaos.induces_chaos
     assert chaos.chaos_confirmed_rate == sum(e.regime == "chaotic" for e in
                                              ev.records["chaotifying_tilt"][:2]) / 2
     md = ev.markdown()
