@@ -19,7 +19,7 @@ PACKAGE = ROOT / "kkgym"
 #: Lowest first. A module may import from its own layer's packages and from any layer below; the
 #: packages of one layer must not import each other in a circle (checked with all other circles).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("kkgym._jit", "kkgym._optional", "kkgym._files"),
+    ("kkgym._jit", "kkgym._optional", "kkgym._files", "kkgym._cli_help"),
     ("kkgym.physics",),
     ("kkgym.regimes",),
     ("kkgym.envs",),
