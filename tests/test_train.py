@@ -1,4 +1,5 @@
-"""train.py: tiny runs of every algorithm, checkpoints, --resume, errors, and SIGINT."""
+"""``kkgym train`` / train.py (kkgym.training.sb3_trainer on kkgym.training.runs): tiny runs of
+every algorithm, checkpoints, --resume, errors, SIGINT, and the options as a dataclass."""
 
 from __future__ import annotations
 
@@ -13,12 +14,10 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # train.py and agents/ live at the repo root, not in the package
+from kkgym.control import models
+from kkgym.training import options, runs, sb3_trainer, zoo_format
 
-import train  # noqa: E402
-from kkgym.control import models  # noqa: E402
-from kkgym.training import zoo_format  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 pytest.importorskip("stable_baselines3")
 
@@ -47,8 +46,8 @@ def _hp(tmp_path: Path, algo: str, **over: object) -> Path:
     return p
 
 
-def _run(tmp_path: Path, algo: str, name: str, *extra: str, **hp: object) -> train.RunResult:
-    return train.main(["--algo", algo, "--hyperparams", str(_hp(tmp_path, algo, **hp)),
+def _run(tmp_path: Path, algo: str, name: str, *extra: str, **hp: object) -> sb3_trainer.RunResult:
+    return sb3_trainer.main(["--algo", algo, "--hyperparams", str(_hp(tmp_path, algo, **hp)),
                        "--run-dir", str(tmp_path / name), *QUICK, *extra])
 
 
@@ -68,7 +67,7 @@ def test_tiny_run_writes_a_loadable_model(tmp_path: Path, algo: str) -> None:
         assert list((d / "evaluations").glob("*/evaluations.npz"))
     model = models.Algo(algo).sb3_class().load(d / "model.zip", device="cpu")
     assert model.num_timesteps == r.num_timesteps
-    ck = train.find_checkpoint(d)
+    ck = runs.find_checkpoint(d)
     assert ck.num_timesteps == r.num_timesteps
     assert (ck.replay_buffer is not None) == (algo in ("sac", "td3"))
     args = json.loads((d / "args.json").read_text())
@@ -95,70 +94,70 @@ def _drop_latest_checkpoint(run_dir: Path) -> None:
 def test_resume_continues_to_the_same_total(tmp_path: Path, algo: str) -> None:
     r = _run(tmp_path, algo, "run", "--checkpoint-freq", "128", "--no-tensorboard")
     _drop_latest_checkpoint(r.run_dir)
-    first = train.find_checkpoint(r.run_dir)
+    first = runs.find_checkpoint(r.run_dir)
     assert 0 < first.num_timesteps < 256
-    r2 = train.main(["--resume", str(r.run_dir), "--no-progress-bar"])
+    r2 = sb3_trainer.main(["--resume", str(r.run_dir), "--no-progress-bar"])
     assert not r2.interrupted and r2.total_timesteps == 256
     assert r2.num_timesteps == r.num_timesteps  # the same schedule of rollouts as uninterrupted
     assert len(list((r.run_dir / "monitor").glob("*.monitor.csv"))) == 2
     if algo == "sac":  # the replay buffer came back: it holds every step, not only the new ones
         import pickle
 
-        buf = pickle.loads(train.find_checkpoint(r.run_dir).replay_buffer.read_bytes())
+        buf = pickle.loads(runs.find_checkpoint(r.run_dir).replay_buffer.read_bytes())
         assert buf.size() * buf.n_envs == 256
 
 
 def test_resume_refuses_changed_arguments(tmp_path: Path) -> None:
     r = _run(tmp_path, "ppo", "run", "--no-tensorboard")
-    with pytest.raises(train.TrainError, match="--total-timesteps"):
-        train.main(["--resume", str(r.run_dir), "--total-timesteps", "999"])
-    with pytest.raises(train.TrainError, match="already holds a run"):
+    with pytest.raises(runs.TrainError, match="--total-timesteps"):
+        sb3_trainer.main(["--resume", str(r.run_dir), "--total-timesteps", "999"])
+    with pytest.raises(runs.TrainError, match="already holds a run"):
         _run(tmp_path, "ppo", "run")
 
 
 def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     r = _run(tmp_path, "ppo", "run", "--no-tensorboard")
-    ck = train.find_checkpoint(r.run_dir)
+    ck = runs.find_checkpoint(r.run_dir)
     ck.model.write_bytes(b"PK\x03\x04 this is not a zip archive")
     with pytest.raises(ValueError, match=re.escape(ck.model.name)) as err:
-        train.main(["--resume", str(r.run_dir), "--no-progress-bar"])
+        sb3_trainer.main(["--resume", str(r.run_dir), "--no-progress-bar"])
     assert "corrupt" in str(err.value)
     ck.model.unlink()
     with pytest.raises(ValueError, match="does not exist"):
-        train.main(["--resume", str(r.run_dir)])
+        sb3_trainer.main(["--resume", str(r.run_dir)])
     latest = r.run_dir / "checkpoints" / "latest.json"
     latest.write_text("{not json")
     with pytest.raises(ValueError, match=r"latest\.json"):
-        train.main(["--resume", str(r.run_dir)])
+        sb3_trainer.main(["--resume", str(r.run_dir)])
     # the command reports it without a traceback
-    assert train.cli(["--resume", str(r.run_dir)]) == 2
+    assert sb3_trainer.cli(["--resume", str(r.run_dir)]) == 2
     with pytest.raises(ValueError, match="does not exist"):
-        train.main(["--resume", str(tmp_path / "nowhere")])
+        sb3_trainer.main(["--resume", str(tmp_path / "nowhere")])
 
 
 def test_atomic_write_leaves_old_file_on_failure(tmp_path: Path) -> None:
     p = tmp_path / "f.bin"
-    train.atomic_write(p, lambda f: f.write(b"old"))
+    runs.atomic_write(p, lambda f: f.write(b"old"))
 
     def boom(f: object) -> None:
         f.write(b"partial")  # type: ignore[attr-defined]
         raise RuntimeError("disk on fire")
 
     with pytest.raises(RuntimeError):
-        train.atomic_write(p, boom)
+        runs.atomic_write(p, boom)
     assert p.read_bytes() == b"old"
     assert [x.name for x in tmp_path.iterdir()] == ["f.bin"]  # no temporary file left behind
 
 
 def test_every_argument_is_documented() -> None:
-    docs = train.field_docs(train.Args)
+    docs = options.field_docs(sb3_trainer.Args)
     import dataclasses
 
-    assert {f.name for f in dataclasses.fields(train.Args)} == set(docs)
-    args, given = train.parse_args(["--algo", "sac", "--env-kwargs", '{"disturbance": 0}'])
+    assert {f.name for f in dataclasses.fields(sb3_trainer.Args)} == set(docs)
+    args, given = sb3_trainer.parse_args(["--algo", "sac", "--env-kwargs", '{"disturbance": 0}'])
     assert args.algo == "sac" and args.env_kwargs == {"disturbance": 0} and given == {
         "algo", "env_kwargs"}
-    assert train.parse_args([])[0] == train.Args()
+    assert sb3_trainer.parse_args([])[0] == sb3_trainer.Args()
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "a2c"])
@@ -200,7 +199,7 @@ def test_sigint_writes_a_checkpoint_that_resumes(tmp_path: Path) -> None:
     assert meta["interrupted"] and 0 < meta["num_timesteps"] < 30_000
     assert meta["num_timesteps"] % (8 * 32) == 0  # the partial rollout in flight is not counted
     assert not (run_dir / "model.zip").exists()
-    r = train.main(["--resume", str(run_dir), "--no-progress-bar"])
+    r = sb3_trainer.main(["--resume", str(run_dir), "--no-progress-bar"])
     assert not r.interrupted and r.num_timesteps >= 30_000 and r.total_timesteps == 30_000
     assert (run_dir / "model.zip").is_file()
 
@@ -219,7 +218,7 @@ def test_init_from_starts_from_the_given_policy(tmp_path: Path) -> None:
     assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
     assert json.loads((r.run_dir / "args.json").read_text())["args"]["init_from"].endswith(
         "model.zip")
-    with pytest.raises(train.TrainError, match="init-from"):
+    with pytest.raises(runs.TrainError, match="init-from"):
         _run(tmp_path, "ppo", "bad", "--no-tensorboard", "--init-from", str(tmp_path / "none.zip"))
 
 
@@ -231,7 +230,7 @@ def test_best_model_is_kept_by_success_rate_with_its_statistics(tmp_path: Path) 
 
     r = _run(tmp_path, "ppo", "run", "--no-tensorboard", "--eval-freq", "64", "--eval-episodes", "2")
     d = r.run_dir
-    best = train.read_best(d)
+    best = sb3_trainer.read_best(d)
     assert best is not None
     assert (d / best["model"]).is_file() and (d / best["vecnormalize"]).is_file()
     import numpy as np
@@ -251,3 +250,56 @@ def test_best_model_is_kept_by_success_rate_with_its_statistics(tmp_path: Path) 
     assert entry["selected"]["eval_success_rate"] == best["success_rate"]
     assert entry["selected"]["run_total_steps"] == r.num_timesteps
     assert "init_from" not in entry
+
+
+def test_run_takes_the_options_as_a_dataclass(tmp_path: Path) -> None:
+    """``run(Args(...))`` is the run, without a command line (how a sweep's trial calls it); its
+    args.json records the equivalent ``kkgym train`` command, which parses back to the same
+    options."""
+    args = sb3_trainer.Args(hyperparams=str(_hp(tmp_path, "ppo")), run_dir=str(tmp_path / "run"),
+                            progress_bar=False, final_eval_episodes=2, compare=False, eval_freq=0,
+                            tensorboard=False, env_kwargs={"disturbance": 0.0})
+    r = sb3_trainer.run(args)
+    assert not r.interrupted and (r.run_dir / "model.zip").is_file()
+    record = json.loads((r.run_dir / "args.json").read_text())
+    assert record["command"][:2] == ["kkgym", "train"]
+    again, given = sb3_trainer.parse_args(record["command"][2:])
+    assert again == args and given == options.given_fields(args)
+    assert record["args"]["run_dir"] == args.run_dir and record["args"]["env_kwargs"] == {"disturbance": 0.0}
+    with pytest.raises(runs.TrainError, match="--seed"):  # a resume takes no other option
+        sb3_trainer.run(sb3_trainer.Args(resume=str(r.run_dir), seed=3))
+
+
+def test_options_from_a_mapping_are_checked() -> None:
+    a = options.from_mapping(sb3_trainer.Args, {"total_timesteps": 3e5, "compare": False,
+                                                "env_kwargs": {"disturbance": 0}})
+    assert a.total_timesteps == 300_000 and type(a.total_timesteps) is int and not a.compare
+    for bad, needle in (({"total_timesteps": 1.5}, "integer"), ({"compare": "no"}, "true or false"),
+                        ({"colour": 1}, "unknown option")):
+        with pytest.raises(ValueError, match=needle):
+            options.from_mapping(sb3_trainer.Args, bad, "sweep.yml: train")
+
+
+def test_train_py_and_kkgym_train_are_one_command(tmp_path: Path) -> None:
+    """train.py is a thin entry point of ``kkgym train``: the same options (the help differs only
+    by the program's name) and the same usage errors (exit 2)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+    def run(*cmd: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, *cmd], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, check=False, timeout=120)
+
+    for extra in ([], ["--backend", "rllib"]):
+        a = run(str(ROOT / "train.py"), *extra, "--help")
+        b = run("-m", "kkgym", "train", *extra, "--help")
+        assert a.returncode == b.returncode == 0, a.stderr + b.stderr
+        norm = [re.sub(r"\s+", " ", t.replace(p, "PROG")) for t, p in
+                ((a.stdout, "train.py"), (b.stdout, "kkgym train"))]
+        assert norm[0] == norm[1]
+        assert "--hyperparams" in a.stdout and "--resume" in a.stdout
+    assert "--num-env-runners" in a.stdout  # the RLlib trainer's own options
+    for bad in (["--backend", "jax"], ["--algo", "dqn"], ["--total-timesteps", "x"]):
+        a, b = run(str(ROOT / "train.py"), *bad), run("-m", "kkgym", "train", *bad)
+        assert a.returncode == b.returncode == 2, (bad, a.stderr, b.stderr)
+    a = run(str(ROOT / "train.py"), "--resume", str(tmp_path / "nowhere"))
+    assert a.returncode == 2 and a.stderr.startswith("train.py: error:") and "Traceback" not in a.stderr

@@ -101,8 +101,7 @@ def train() -> str:
 
     import yaml
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # train.py is at the top level
-    import train as T
+    from kkgym.training import sb3_trainer as T
 
     with tempfile.TemporaryDirectory() as d:
         hp = Path(d) / "ppo.yml"
