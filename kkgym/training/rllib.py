@@ -1,54 +1,58 @@
 """PPO on RLlib over kkgym's native vector env: one training, experience collected on many cores.
 
-    python -m kkgym.training.rllib --env FallingTorus-v0                  # 2 env runners on a local Ray
-    python -m kkgym.training.rllib --env FallingTorus-v0 --address auto   # on a running cluster
-    python train.py --backend rllib --env FallingTorus-v0        # the same command
-    python -m kkgym.control.evaluate --controllers pd rllib:runs/<run>  # the run beside the heuristics
+    kkgym train --backend rllib --env FallingTorus-v0                  # 2 env runners on a local Ray
+    kkgym train --backend rllib --env FallingTorus-v0 --address auto   # on a running cluster
+    python -m kkgym.training.rllib --env FallingTorus-v0               # the same command
+    kkgym evaluate FallingTorus-v0 --policy pd rllib:runs/<run>        # the run beside a heuristic
 
 Each kkgym id is registered with RLlib (:func:`register_rllib_envs`) under its own name, by a
 creator that returns a :class:`kkgym.envs.FallingTorusVectorEnv`: every env runner steps its
 ``num_envs_per_env_runner`` tori with one compiled call per step (RLlib's
 ``gym_env_vectorize_mode="vector_entry_point"``), not a Gymnasium ``SyncVectorEnv`` of single envs.
-Hyperparameters come from ``kkgym/training/hyperparams/rllib_ppo.yml`` (keyed by env id; one section per
-``PPOConfig`` method). A trained policy answers the project's ``predict()`` protocol
+Hyperparameters come from the package's ``kkgym/training/hyperparams/rllib_ppo.yml`` (keyed by env
+id; one section per ``PPOConfig`` method). A trained policy answers the project's ``predict()`` protocol
 (:class:`RLlibController`), so :mod:`kkgym.control.evaluate` tables it beside every other controller.
 
 A run folder ``runs/{env}__rllib-ppo__{seed}__{timestamp}/`` holds ``args.json``,
 ``status.json``, ``progress.csv`` (one row per training iteration), ``checkpoint/`` (RLlib's
 algorithm checkpoint, the latest), ``best_checkpoint/`` (the best periodic evaluation's, by
-success rate then mean reward, as train.py keeps it), ``evaluations.json`` and the final
-``evaluation.{md,json,csv}``. Exit status: 0 when done, 130 after Ctrl-C (a checkpoint was written:
-continue with ``--resume RUN_DIR``), 2 on a usage error.
+success rate then mean reward, as the SB3 trainer keeps its best model), ``evaluations.json`` and
+the final ``evaluation.{md,json,csv}``; the options, the run folder, its files, resuming and the
+final table are those of :mod:`kkgym.training.options` and :mod:`kkgym.training.runs`, shared with
+the SB3 trainer. Exit status: 0 when done, 130/143 after SIGINT/SIGTERM (a checkpoint was
+written: continue with ``--resume RUN_DIR``), 2 on a usage error.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
-import os
 import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from kkgym import _files
 from kkgym.control import env_ids
 from kkgym.control.rllib_policy import CHECKPOINT, RLlibController
-from kkgym.training import zoo_format
+from kkgym.training import options, runs, zoo_format
+from kkgym.training.options import RunOptions
+from kkgym.training.runs import TrainError
 
 HYPERPARAMS_FILE = zoo_format.HYPERPARAMS_DIR / "rllib_ppo.yml"
 #: Sections of an entry of the hyperparameter file, each given to the PPOConfig method of its name
 #: (``model`` to ``rl_module(model_config=DefaultModelConfig(**model))``).
 SECTIONS = ("env_runners", "training", "model")
 BEST_CHECKPOINT = "best_checkpoint"
-#: Episodes of the periodic evaluations start at this seed (+ the run's seed), as in train.py.
+#: Episodes of the periodic evaluations start at this seed (+ the run's seed), as in the SB3 trainer.
 EVAL_SEED_OFFSET = 1_000_000
 
 
@@ -226,59 +230,40 @@ def _mean_std_filter(env: Any = None, spaces: Any = None, device: Any = None) ->
 
 # ----- training ----------------------------------------------------------------------------------
 @dataclass
-class Args:
-    env: str = "FallingTorus-v0"
-    """the registered environment id (any of kkgym.ENV_IDS)"""
-    total_timesteps: int | None = None
-    """environment steps to train for (default: n_timesteps of the hyperparameter file)"""
+class Args(RunOptions):
+    """RLlib options"""
+
     num_env_runners: int | None = None
     """env runners (Ray actors, one CPU each) collecting experience (default: the file's)"""
     num_envs_per_env_runner: int | None = None
-    """tori per env runner, stepped by one compiled call (default: the file's)"""
-    seed: int = 0
-    """seed of the module, the learner and the envs (runner w's row i starts from seed + w n + i)"""
-    run_dir: str | None = None
-    """the run folder (default: RUNS_ROOT/{env}__rllib-ppo__{seed}__{timestamp})"""
-    runs_root: str = "runs"
-    """where run folders are created"""
-    eval_freq: int = 100_000
-    """periodic evaluation every this many environment steps (0: none)"""
-    eval_episodes: int = 32
-    """episodes per periodic evaluation (the same seeds every time)"""
-    final_eval_episodes: int = 100
-    """episodes of the final evaluation table (0: none)"""
-    compare: bool = True
-    """put the task's heuristics in the final table"""
-    checkpoint_freq: int = 200_000
-    """write checkpoint/ every this many environment steps (and at the end, and on Ctrl-C)"""
-    hyperparams: str | None = None
-    """RLlib hyperparameter file (default: kkgym/training/hyperparams/rllib_ppo.yml)"""
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """JSON object of environment arguments (over the registration's)"""
+    """tori per env runner, stepped by one compiled call (default: the file's); runner w's row i
+    starts from seed + w n + i"""
     address: str | None = None
     """Ray cluster to join (default: $RAY_ADDRESS; none: start a local Ray)"""
     num_cpus: int | None = None
     """CPUs of the local Ray (default: the machine's)"""
     object_store_mb: int | None = None
     """object store of the local Ray, MiB (default: Ray's)"""
-    threads: int = 1
-    """torch CPU threads of the learner (the driver process)"""
-    resume: str | None = None
-    """continue the run in this folder from its checkpoint/, to the total_timesteps in its args.json"""
     verbose: int = 1
     """0: quiet; 1: a line per 10 iterations; 2: a line per iteration"""
 
+    RESUME_OVERRIDES: ClassVar[tuple[str, ...]] = ("address", "num_cpus", "object_store_mb",
+                                                   "threads", "verbose", "resume")
 
-def build_parser() -> argparse.ArgumentParser:
-    from train import build_parser_for
 
-    return build_parser_for(Args, prog="python -m kkgym.training.rllib",
-                            description=__doc__.split("\n\n")[0])
+#: The algorithm's part of a run folder's name: ``{env}__rllib-ppo__{seed}__{timestamp}``.
+RUN_ALGO = "rllib-ppo"
+#: Packages whose versions args.json records.
+VERSIONED = ("kkgym", "gymnasium", "ray", "torch", "numpy")
+
+
+def build_parser(prog: str = "kkgym train --backend rllib") -> argparse.ArgumentParser:
+    return options.build_parser_for(Args, prog=prog, description=__doc__.split("\n\n")[0])
 
 
 @dataclass
 class RLlibRunResult:
-    """What :func:`main` returns."""
+    """What :func:`run` returns."""
 
     run_dir: Path
     checkpoint: Path
@@ -288,26 +273,12 @@ class RLlibRunResult:
     interrupted: bool
     evaluation: dict[str, Any] | None = None
     iterations: int = 0
-
-
-def _write_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=str) + "\n")
-    os.replace(tmp, path)
+    signal: str | None = None  # "SIGINT" or "SIGTERM" when interrupted
 
 
 def _save(algo: Any, target: Path) -> Path:
     """Write an algorithm checkpoint to ``target``, replacing the old one only once complete."""
-    tmp = target.with_name(f".{target.name}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    algo.save_to_path(str(tmp.resolve()))
-    old = target.with_name(f".{target.name}.old")
-    if target.exists():
-        shutil.rmtree(old, ignore_errors=True)
-        os.replace(target, old)
-    os.replace(tmp, target)
-    shutil.rmtree(old, ignore_errors=True)
-    return target
+    return runs.atomic_replace_dir(target, lambda tmp: algo.save_to_path(str(tmp.resolve())))
 
 
 def _steps(result: Mapping[str, Any]) -> int:
@@ -327,28 +298,29 @@ def _row(result: Mapping[str, Any], steps: int, wall: float, fps: float) -> dict
             "tilt_at_landing_deg": env.get("kkgym/tilt_at_landing_deg")}
 
 
-def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
-    """Train (or resume) PPO on RLlib as the command line says; return where everything went."""
-    from train import TrainError, parse_args_for
-
-    cli_args, given = parse_args_for(Args, build_parser(), argv)
+def run(args: Args, *, given: set[str] | None = None,
+        command: list[str] | None = None) -> RLlibRunResult:
+    """Train (or, with ``args.resume``, resume) PPO on RLlib as ``args`` say; return where
+    everything went. ``given`` and ``command``: as :func:`kkgym.training.sb3_trainer.run`'s."""
     from kkgym.training.cluster import ray_session
 
-    if cli_args.resume:
-        run_dir = Path(cli_args.resume)
-        try:
-            saved = json.loads((run_dir / "args.json").read_text())
-        except (OSError, ValueError) as err:
-            raise TrainError(f"cannot resume {run_dir}: {run_dir / 'args.json'}: {err}") from None
-        args = Args(**{k: v for k, v in saved["args"].items() if k in Args.__dataclass_fields__})
-        for k in given & {"address", "num_cpus", "object_store_mb", "threads", "verbose"}:
-            setattr(args, k, getattr(cli_args, k))
+    args = dataclasses.replace(args)
+    if given is None:
+        given = options.given_fields(args)
+    if command is None:
+        command = ["kkgym", "train", "--backend", "rllib", *options.to_argv(args)]
+    if args.resume:
+        run_dir = Path(args.resume)
+        args, saved = runs.load_resume_args(Args, run_dir, args, given)
+        args.resume = str(run_dir)
         if not (run_dir / CHECKPOINT).is_dir():
             raise TrainError(f"cannot resume {run_dir}: it has no {CHECKPOINT}/ folder")
-        hp = load_rllib_hyperparams(args.hyperparams or HYPERPARAMS_FILE, args.env)
-        total = int(saved["resolved"]["total_timesteps"])
+        try:
+            hp = load_rllib_hyperparams(args.hyperparams or HYPERPARAMS_FILE, args.env)
+            total = int(saved["resolved"]["total_timesteps"])
+        except (ValueError, KeyError, TypeError) as err:
+            raise TrainError(f"cannot resume {run_dir}: {err!r}") from None
     else:
-        args = cli_args
         try:
             env_ids.check_env_id(args.env)
             hp = load_rllib_hyperparams(args.hyperparams or HYPERPARAMS_FILE, args.env)
@@ -357,14 +329,7 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
         total = int(args.total_timesteps if args.total_timesteps is not None else hp.n_timesteps)
         if total < 1:
             raise TrainError(f"total_timesteps must be >= 1, got {total}")
-        if args.run_dir:
-            run_dir = Path(args.run_dir)
-            if (run_dir / "args.json").exists():
-                raise TrainError(f"run folder {run_dir} already holds a run (args.json): continue "
-                                 f"it with --resume {run_dir}, or choose another --run-dir")
-        else:
-            run_dir = Path(args.runs_root) / (f"{args.env}__rllib-ppo__{args.seed}__"
-                                              f"{time.strftime('%Y%m%d-%H%M%S')}")
+        run_dir = runs.new_run_dir(args.run_dir, args.runs_root, args.env, RUN_ALGO, args.seed)
         run_dir.mkdir(parents=True, exist_ok=True)
         args.run_dir = str(run_dir)
     run_dir = run_dir.resolve()
@@ -379,16 +344,12 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
     except (ValueError, TypeError) as err:
         raise TrainError(f"RLlib configuration: {err}") from None
     if not args.resume:
-        import ray
-
-        _write_json(run_dir / "args.json", {
-            "args": asdict(args), "resolved": {
-                "total_timesteps": total, "num_env_runners": config.num_env_runners,
-                "num_envs_per_env_runner": config.num_envs_per_env_runner,
-                "train_batch_size_per_learner": config.train_batch_size_per_learner,
-                "hyperparams_file": str(args.hyperparams or HYPERPARAMS_FILE)},
-            "hyperparams": hp.raw, "versions": {"ray": ray.__version__, "torch": torch.__version__},
-            "command": [sys.executable, *sys.argv] if argv is None else ["kkgym.training.rllib", *argv]})
+        runs.write_args(run_dir, args, {
+            "total_timesteps": total, "num_env_runners": config.num_env_runners,
+            "num_envs_per_env_runner": config.num_envs_per_env_runner,
+            "train_batch_size_per_learner": config.train_batch_size_per_learner,
+            "hyperparams_file": str(args.hyperparams or HYPERPARAMS_FILE)},
+            hp.raw, runs.versions(*VERSIONED), command)
 
     with ray_session(args.address, args.num_cpus, args.object_store_mb) as resources:
         need = config.num_env_runners * config.num_cpus_per_env_runner
@@ -396,19 +357,20 @@ def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
             raise TrainError(f"{config.num_env_runners} env runners need {need} CPUs; the Ray "
                              f"cluster has {resources.get('CPU', 0):g}: pass --num-env-runners or "
                              f"--num-cpus")
-        return _train(args, config, hp, run_dir, total)
+        return _train(args, config, run_dir, total)
 
 
-def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
-           total: int) -> RLlibRunResult:
-    from kkgym.control.evaluate import (
-        TASK_HEURISTICS,
-        evaluate_controllers,
-        make_controller,
-        run_episodes,
-        summarize,
-        task_of,
-    )
+def main(argv: Sequence[str] | None = None) -> RLlibRunResult:
+    """Train (or resume) PPO on RLlib as the command line says: :func:`run` of the parsed
+    :class:`Args`."""
+    args, given = options.parse_args_for(Args, build_parser(), argv)
+    command = [sys.executable, *sys.argv] if argv is None else [
+        "kkgym", "train", "--backend", "rllib", *argv]
+    return run(args, given=given, command=command)
+
+
+def _train(args: Args, config: Any, run_dir: Path, total: int) -> RLlibRunResult:
+    from kkgym.control.evaluate import run_episodes, summarize
 
     if args.resume:
         from ray.rllib.algorithms.algorithm import Algorithm
@@ -416,8 +378,7 @@ def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
         algo = Algorithm.from_checkpoint(str(run_dir / CHECKPOINT))
     else:
         algo = config.build_algo()
-    status = json.loads((run_dir / "status.json").read_text()) if args.resume and (
-        run_dir / "status.json").is_file() else {}
+    status = runs.run_status(run_dir) if args.resume else {}
     prior_wall = float(status.get("wall_time_s", 0.0))
     evals_path = run_dir / "evaluations.json"
     evals: list[dict[str, Any]] = json.loads(evals_path.read_text()) if evals_path.is_file() else []
@@ -427,23 +388,23 @@ def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
     last_ckpt = steps
     t0 = time.time()
     prog_new = not (run_dir / "progress.csv").exists()
+    stop = runs.StopFlag()
     interrupted = False
     iterations = 0
     print(f"training rllib ppo on {args.env}: {run_dir} (steps {steps} -> {total}, "
           f"{config.num_env_runners} env runners x {config.num_envs_per_env_runner} envs)",
           flush=True)
-    _write_json(run_dir / "status.json", {"state": "training", "pid": os.getpid(),
-                                          "num_timesteps": steps, "total_timesteps": total,
-                                          "wall_time_s": prior_wall})
+    runs.write_status(run_dir, "training", num_timesteps=steps, total_timesteps=total,
+                      wall_time_s=prior_wall)
     try:
-        with (run_dir / "progress.csv").open("a", newline="") as prog:
+        with (run_dir / "progress.csv").open("a", newline="") as prog, stop.installed():
             writer: Any = None
-            while steps < total:
+            while steps < total and not stop:
                 t_it = time.time()
                 before = steps
                 try:
                     result = algo.train()
-                except KeyboardInterrupt:
+                except KeyboardInterrupt:  # a second Ctrl-C, in the middle of an iteration
                     interrupted = True
                     break
                 iterations += 1
@@ -469,57 +430,49 @@ def _train(args: Args, config: Any, hp: RLlibHyperparams, run_dir: Path,
                     rec = {"num_timesteps": steps, "wall_time_s": row["wall_time_s"],
                            "success_rate": s.success_rate, "mean_reward": s.return_mean}
                     evals.append(rec)
-                    _write_json(evals_path, evals)
+                    runs.atomic_write_json(evals_path, evals)
                     print(f"eval at {steps} steps: success {100 * s.success_rate:.1f} %, "
                           f"return {s.return_mean:.2f}", flush=True)
                     if best is None or _eval_key(rec) > _eval_key(best):
                         best = rec
-                        shutil.rmtree(run_dir / BEST_CHECKPOINT, ignore_errors=True)
-                        shutil.copytree(run_dir / CHECKPOINT, run_dir / BEST_CHECKPOINT)
-                        _write_json(run_dir / "best_checkpoint.json", best)
+                        runs.atomic_replace_dir(run_dir / BEST_CHECKPOINT, lambda tmp: shutil.copytree(
+                            run_dir / CHECKPOINT, tmp))
+                        runs.atomic_write_json(run_dir / "best_checkpoint.json", best)
                 elif args.checkpoint_freq > 0 and steps - last_ckpt >= args.checkpoint_freq:
                     _save(algo, run_dir / CHECKPOINT)
                     last_ckpt = steps
+        interrupted = interrupted or bool(stop)
         _save(algo, run_dir / CHECKPOINT)
     finally:
         algo.stop()
     wall = prior_wall + time.time() - t0
-    state = "interrupted" if interrupted else "finished"
-    _write_json(run_dir / "status.json", {"state": state, "pid": os.getpid(),
-                                          "num_timesteps": steps, "total_timesteps": total,
-                                          "wall_time_s": wall})
+    sig = (stop.name or "SIGINT") if interrupted else None
+    runs.write_status(run_dir, "interrupted" if interrupted else "finished", num_timesteps=steps,
+                      total_timesteps=total, wall_time_s=wall,
+                      **({"signal": sig} if interrupted else {}))
     if interrupted:
         print(f"stopped at {steps} steps; checkpoint {run_dir / CHECKPOINT}; continue with "
-              f"python -m kkgym.training.rllib --resume {run_dir}", file=sys.stderr, flush=True)
+              f"kkgym train --backend rllib --resume {run_dir}", file=sys.stderr, flush=True)
         return RLlibRunResult(run_dir, run_dir / CHECKPOINT, steps, total, wall, True,
-                              iterations=iterations)
+                              iterations=iterations, signal=sig)
     print(f"trained {steps} steps in {wall:.0f} s -> {run_dir / CHECKPOINT}", flush=True)
     evaluation = None
     if args.final_eval_episodes > 0:
-        ctrls: dict[str, Any] = {}
-        if args.compare:
-            for spec in TASK_HEURISTICS.get(task_of(args.env, args.env_kwargs), ("zero",)):
-                ctrls[spec] = make_controller(spec, args.env, args.seed, args.env_kwargs)
-        ctrls["rllib ppo (this run)"] = RLlibController.load(run_dir / CHECKPOINT)
+        ctrls: dict[str, Any] = {"rllib ppo (this run)": RLlibController.load(run_dir / CHECKPOINT)}
         if best is not None and best["num_timesteps"] != steps:
             ctrls[f"rllib ppo (best, {best['num_timesteps']} steps)"] = RLlibController.load(
                 run_dir / BEST_CHECKPOINT)
-        ev = evaluate_controllers(ctrls, args.env, args.final_eval_episodes, args.seed,
-                                  args.env_kwargs)
-        ev.write(run_dir)
-        evaluation = ev.to_json()
-        evaluation["training"] = {"num_timesteps": steps, "wall_time_s": wall,
-                                  "backend": "rllib"}
-        _write_json(run_dir / "evaluation.json", evaluation)
-        print("\n" + ev.markdown() + "\n", flush=True)
+        evaluation = runs.final_evaluation(
+            run_dir, args.env, args.env_kwargs, args.final_eval_episodes, args.seed, ctrls,
+            compare=args.compare, training={"num_timesteps": steps, "wall_time_s": wall,
+                                            "backend": "rllib"})
     return RLlibRunResult(run_dir, run_dir / CHECKPOINT, steps, total, wall, False, evaluation,
                           iterations)
 
 
 def _eval_key(rec: Mapping[str, Any]) -> tuple[float, float]:
-    """train.py's order of evaluations: success rate, then mean reward."""
-    sr = rec.get("success_rate")
-    return (-math.inf if sr is None or math.isnan(sr) else float(sr), float(rec["mean_reward"]))
+    """The SB3 trainer's order of evaluations: success rate, then mean reward."""
+    return runs.eval_key(rec.get("success_rate"), rec["mean_reward"])
 
 
 def _progress_line(row: Mapping[str, Any]) -> str:
@@ -531,16 +484,20 @@ def _progress_line(row: Mapping[str, Any]) -> str:
             f"success {f(row['success_rate'], '.2f')}  tilt {f(row['tilt_at_landing_deg'], '.1f')}°")
 
 
-def cli(argv: Sequence[str] | None = None) -> int:
-    from train import TrainError
-
+def cli(argv: Sequence[str] | None = None, prog: str = "kkgym train --backend rllib") -> int:
+    """The command: exit status 0, 130/143 after SIGINT/SIGTERM (a checkpoint was written), 2 on
+    a usage error."""
+    from_sys = argv is None
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args, given = options.parse_args_for(Args, build_parser(prog), argv)
+    command = [sys.executable, *sys.argv] if from_sys else [*prog.split(), *argv]
     try:
-        result = main(argv)
+        result = run(args, given=given, command=command)
     except (TrainError, ImportError) as err:
-        print(f"kkgym.training.rllib: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
-    return 130 if result.interrupted else 0
+    return runs.exit_status(result.interrupted, result.signal)
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(cli(prog="python -m kkgym.training.rllib"))
