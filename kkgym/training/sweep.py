@@ -1,30 +1,33 @@
-"""Sweeps of train.py on Ray Tune: hyperparameter searches (Optuna, early stopping) and seed sweeps.
+"""Sweeps of training runs on Ray Tune: hyperparameter searches (Optuna, early stopping) and seed
+sweeps.
 
-    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --num-samples 16  # a local Ray
-    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --address auto    # a cluster
-    python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml --resume   # after a stop
-    python train.py --hyperparams runs/sweeps/ppo-land-flat/best.yml       # train the winner
-    python train.py --sweep kkgym/training/sweeps/ppo-land-flat-seeds.yml \\
-        --hyperparams runs/sweeps/ppo-land-flat/best.yml                   # 5 seeds, with a 95 % CI
+    kkgym sweep ppo-land-flat --num-samples 16        # a shipped sweep file, by name; a local Ray
+    kkgym sweep my-sweep.yml --address auto           # a sweep file of yours, on a cluster
+    kkgym sweep ppo-land-flat --resume                # after a stop
+    kkgym sweep ppo-land-flat --check                 # read and check the file; start nothing
+    kkgym train --hyperparams runs/sweeps/ppo-land-flat/best.yml            # train the winner
+    kkgym sweep ppo-land-flat-seeds --hyperparams runs/sweeps/ppo-land-flat/best.yml  # 5 seeds
 
-Every trial is one ``train.main`` run inside a Ray worker, with the trial's hyperparameters written
-as a zoo-format file; train.py's periodic evaluations are reported to Tune (``tune.report``) as
-they happen, so the scheduler (ASHA by default) stops poor trials early, and Optuna (Tune's
-``OptunaSearch``) proposes the next ones from the results so far. Each report carries the trial's
-latest train.py checkpoint as a Tune checkpoint, which is how an interrupted sweep resumes
-(``--resume``: finished trials stay finished, interrupted ones continue from their checkpoint with
-``train.py --resume``) and how a trial's files come back from another node; the last report of
-a finished trial carries the whole run folder (``model.zip``, ``evaluation.json``, ...). At the end,
-the best trial's hyperparameters are written as an RL-Zoo-format YAML (``best.yml``) that
-``train.py --hyperparams`` and ``python -m rl_zoo3.train --conf-file`` read.
+(``python train.py --sweep FILE`` is the checkout's spelling of ``kkgym sweep FILE``.) Every trial
+is one run of :func:`kkgym.training.sb3_trainer.run` inside a Ray worker, called with the trial's
+options as a dataclass and its hyperparameters written as a zoo-format file; the run's periodic
+evaluations are reported to Tune (``tune.report``) as they happen, so the scheduler (ASHA by
+default) stops poor trials early, and Optuna (Tune's ``OptunaSearch``) proposes the next ones from
+the results so far. Each report carries the trial's latest checkpoint as a Tune checkpoint, which
+is how an interrupted sweep resumes (``--resume``: finished trials stay finished, interrupted ones
+continue their run from its checkpoint) and how a trial's files come back from another node; the
+last report of a finished trial carries the whole run folder (``model.zip``, ``evaluation.json``,
+...). At the end, the best trial's hyperparameters are written as an RL-Zoo-format YAML
+(``best.yml``) that ``kkgym train --hyperparams`` and ``python -m rl_zoo3.train --conf-file`` read.
 
-A sweep file (YAML; ``kkgym/training/sweeps/*.yml`` are examples)::
+A sweep file (YAML; the package's ``kkgym/training/sweeps/*.yml`` are examples, named by their
+stem)::
 
     env: FallingTorus-v0
     algo: ppo
     hyperparams: ../hyperparams/ppo.yml       # the entry the trials start from (default per algo);
                                               # relative: to the working folder, else to this file
-    train: {total_timesteps: 300000, eval_freq: 50000, eval_episodes: 32}   # train.py options
+    train: {total_timesteps: 300000, eval_freq: 50000, eval_episodes: 32}   # kkgym train options
     metric: success_rate                      # or mean_reward; of the periodic evaluations
     mode: max
     num_samples: 16
@@ -33,7 +36,7 @@ A sweep file (YAML; ``kkgym/training/sweeps/*.yml`` are examples)::
       n_epochs: {randint: [3, 11]}            # 3..10
       batch_size: {choice: [512, 1024, 2048]}
       policy_kwargs.log_std_init: {uniform: [-2.0, 0.0]}
-    scheduler: {type: asha, grace_period: 100000, reduction_factor: 3}
+    scheduler: {type: asha, grace_period: 100000, reduction_factor: 3}   # grace <= the budget
     # or, instead of search and scheduler, a seed sweep:  seeds: 5
 
 The sweep folder ``STORAGE/NAME`` (default ``runs/sweeps/<file stem>``) holds Tune's experiment
@@ -44,6 +47,7 @@ Student-t 95 % interval).
 
 from __future__ import annotations
 
+import argparse
 import ast
 import copy
 import json
@@ -60,8 +64,12 @@ from typing import Any
 
 from kkgym import _files
 from kkgym.control import env_ids, models
-from kkgym.training import zoo_format
+from kkgym.training import options, runs, sb3_trainer, zoo_format
 from kkgym.training.cluster import ray_session
+from kkgym.training.runs import TrainError
+
+#: The example sweep files shipped with the package (``kkgym sweep NAME`` runs ``NAME.yml``).
+SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
 
 #: Distributions of a search space entry: name -> number of arguments (None: a list of values).
 DISTRIBUTIONS: dict[str, int | None] = {
@@ -74,7 +82,7 @@ METRICS = ("success_rate", "mean_reward")
 #: Keys of a sweep file.
 SWEEP_KEYS = ("env", "algo", "hyperparams", "train", "metric", "mode", "num_samples", "search",
               "scheduler", "search_alg", "seeds", "seed", "cpus_per_trial", "max_concurrent")
-#: train.py options a sweep file's ``train`` section may set (the rest are the sweep's own).
+#: ``kkgym train`` options a sweep file's ``train`` section may set (the rest are the sweep's own).
 TRAIN_KEYS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes",
               "checkpoint_freq", "env_kwargs", "threads", "save_replay_buffer")
 BEST_YAML = "best.yml"
@@ -113,13 +121,40 @@ def _err(source: str, key: str, value: Any, valid: str) -> ValueError:
     return ValueError(f"{source}: {key} = {value!r} is not valid; {valid}")
 
 
-def load_sweep(path: str | Path, overrides: Mapping[str, Any] | None = None) -> SweepSpec:
-    """Read and check a sweep file; ``overrides`` (the command line's) replace its keys."""
-    p = Path(path)
+def shipped_sweeps() -> list[str]:
+    """The names of the example sweep files shipped with the package."""
+    return sorted(p.stem for p in SWEEPS_DIR.glob("*.yml"))
+
+
+def sweep_file(name: str | Path) -> Path:
+    """The sweep file ``name`` names: a file, else a shipped sweep file by its stem
+    (``ppo-land-flat``); ValueError listing the shipped ones otherwise."""
+    p = Path(name)
+    if p.is_file():
+        return p
+    shipped = SWEEPS_DIR / (p.name if p.suffix == ".yml" else f"{p.name}.yml")
+    if p.parent == Path(".") and shipped.is_file():
+        return shipped
+    raise ValueError(f"no sweep file {str(name)!r}: not a file, nor a shipped sweep "
+                     f"({', '.join(shipped_sweeps())})")
+
+
+def load_sweep(path: str | Path, overrides: Mapping[str, Any] | None = None,
+               train: Mapping[str, Any] | None = None) -> SweepSpec:
+    """Read and check a sweep file (a path, or a shipped one's name); ``overrides`` (the command
+    line's) replace its keys, ``train`` its ``train`` section's. A ``seeds`` override makes it a
+    seed sweep: the file's search space and scheduler are dropped."""
+    p = sweep_file(path)
     data = _files.read_yaml(p, "sweep file")
     if not isinstance(data, dict):
         raise ValueError(f"sweep file {p} must be a mapping of keys, got {type(data).__name__}")
-    data = {**data, **{k: v for k, v in (overrides or {}).items() if v is not None}}
+    over = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if over.get("seeds") is not None:
+        data = {k: v for k, v in data.items() if k not in ("search", "scheduler", "search_alg")}
+    data = {**data, **over}
+    if train:
+        data["train"] = {**dict(data.get("train") or {}),
+                         **{k: v for k, v in train.items() if v is not None}}
     return parse_sweep(data, str(p), base_dir=p.resolve().parent)
 
 
@@ -159,6 +194,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
     for key in ("total_timesteps", "n_envs", "eval_freq", "eval_episodes"):
         if key in train and (not isinstance(train[key], (int, float)) or train[key] < 1):
             raise _err(source, f"train.{key}", train[key], "an integer >= 1")
+    train = _trial_options(train, f"{source}: train")
     metric = str(data.get("metric", "success_rate"))
     if metric not in METRICS:
         raise _err(source, "metric", metric, f"one of {', '.join(METRICS)}")
@@ -187,6 +223,8 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
     sched = {"type": sched} if isinstance(sched, str) else dict(sched or {"type": "none"})
     if sched.get("type", "asha") not in SCHEDULERS:
         raise _err(source, "scheduler.type", sched.get("type"), f"one of {', '.join(SCHEDULERS)}")
+    if seeds is None:
+        _check_scheduler(source, sched, train, base)
     search_alg = str(data.get("search_alg", "optuna"))
     if search_alg not in SEARCHERS:
         raise _err(source, "search_alg", search_alg, f"one of {', '.join(SEARCHERS)}")
@@ -204,6 +242,41 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>",
                      scheduler=sched, search_alg=search_alg, seeds=seeds,
                      seed=int(data.get("seed", 0)), cpus_per_trial=float(cpus),
                      max_concurrent=maxc, source=source)
+
+
+def _trial_options(train: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """The ``train`` section with each option of the type ``kkgym train`` takes (``3e5`` steps is
+    300000); ValueError naming the option otherwise."""
+    checked = options.from_mapping(sb3_trainer.Args, train, source)
+    return {k: getattr(checked, k) for k in train}
+
+
+def budget_of(train: Mapping[str, Any], base: Mapping[str, Any]) -> int:
+    """A trial's environment steps: ``train.total_timesteps``, else the entry's n_timesteps."""
+    if "total_timesteps" in train:
+        return int(train["total_timesteps"])
+    return int(float(base["n_timesteps"]))
+
+
+def _check_scheduler(source: str, sched: Mapping[str, Any], train: Mapping[str, Any],
+                     base: Mapping[str, Any]) -> None:
+    """ASHA's settings against the budget, before Ray starts (Ray would end in an
+    ``AssertionError: grace_period must be <= max_t!`` once the trials are set up)."""
+    if sched.get("type", "asha") != "asha":
+        return
+    budget = budget_of(train, base)
+    eval_freq = int(train.get("eval_freq", sb3_trainer.Args.eval_freq))
+    grace = sched.get("grace_period", min(2 * eval_freq, budget))
+    if isinstance(grace, bool) or not isinstance(grace, (int, float)) or grace < 1:
+        raise _err(source, "scheduler.grace_period", grace, "a number of steps >= 1")
+    if grace > budget:
+        raise ValueError(
+            f"{source}: scheduler.grace_period = {int(grace)} is more than the trials' budget of "
+            f"{budget} steps (train.total_timesteps, or the hyperparameters' n_timesteps): ASHA "
+            f"could judge no trial; give a grace_period <= {budget}, or a larger budget")
+    factor = sched.get("reduction_factor", 3)
+    if isinstance(factor, bool) or not isinstance(factor, (int, float)) or factor <= 1:
+        raise _err(source, "scheduler.reduction_factor", factor, "a number > 1")
 
 
 def _check_dist(source: str, key: str, dist: Any) -> None:
@@ -297,7 +370,7 @@ def write_best_yaml(path: Path, env: str, entry: Mapping[str, Any], header: str)
 
 
 # ----- the trial -------------------------------------------------------------------------------------
-#: Files of a train.py run folder that a Tune checkpoint carries (with the latest checkpoint's).
+#: Files of a run folder that a Tune checkpoint carries (with the latest checkpoint's).
 _RUN_FILES = ("args.json", "status.json", "model.zip", models.VECNORMALIZE_FILE, "evaluation.json",
               "evaluation.md", "evaluation.csv", "evaluation_episodes.csv", "best_model.zip",
               "best_model.vecnormalize.pkl", "best_model.json")
@@ -305,11 +378,9 @@ _RUN_DIRS = ("evaluations", "monitor")
 
 
 def snapshot_run(run_dir: Path, dest: Path) -> Path:
-    """Copy what resuming and reading a train.py run needs into ``dest``: args.json, the latest
+    """Copy what resuming and reading a run needs into ``dest``: args.json, the latest
     checkpoint (its files and ``latest.json``), the best model, evaluations, monitor and progress
     files, and the final model and tables once written. Not TensorBoard, nor older checkpoints."""
-    import train
-
     dest.mkdir(parents=True, exist_ok=True)
     for name in _RUN_FILES:
         if (run_dir / name).is_file():
@@ -319,13 +390,13 @@ def snapshot_run(run_dir: Path, dest: Path) -> Path:
     for name in _RUN_DIRS:
         if (run_dir / name).is_dir():
             shutil.copytree(run_dir / name, dest / name, dirs_exist_ok=True)
-    ck_dir = run_dir / train.CHECKPOINT_DIR
-    if (ck_dir / train.LATEST).is_file():
-        ck = train.find_checkpoint(run_dir)
-        out = dest / train.CHECKPOINT_DIR
+    ck_dir = run_dir / runs.CHECKPOINT_DIR
+    if (ck_dir / runs.LATEST).is_file():
+        ck = runs.find_checkpoint(run_dir)
+        out = dest / runs.CHECKPOINT_DIR
         out.mkdir(exist_ok=True)
         for src in (ck.model, ck.vecnormalize, ck.replay_buffer, ck.meta_path,
-                    ck_dir / train.LATEST):
+                    ck_dir / runs.LATEST):
             if src is not None and src.is_file():
                 shutil.copy2(src, out / src.name)
         stem = ck.model.name[: -len(".zip")]
@@ -335,8 +406,8 @@ def snapshot_run(run_dir: Path, dest: Path) -> Path:
 
 
 class TrialReporter:
-    """train.main's ``on_event`` inside a Tune trial: each periodic evaluation becomes a
-    ``tune.report`` (the scheduler's input), carrying the newest train.py checkpoint written since
+    """The run's ``on_event`` inside a Tune trial: each periodic evaluation becomes a
+    ``tune.report`` (the scheduler's input), carrying the newest run checkpoint written since
     the last report as a Tune checkpoint."""
 
     def __init__(self, run_dir: Path) -> None:
@@ -378,25 +449,33 @@ class TrialReporter:
         self.new_checkpoint = False
 
 
-def run_trial(config: dict[str, Any], spec: dict[str, Any]) -> None:
-    """One Tune trial: a train.py run with the trial's hyperparameters (a new run, or the
-    continuation of the one in the trial's Tune checkpoint)."""
-    from ray import tune
+def trial_args(config: Mapping[str, Any], spec: Mapping[str, Any], run_dir: Path,
+               hp_file: Path) -> sb3_trainer.Args:
+    """The options of a new trial's run: the sweep's ``train`` section, the trial's seed and its
+    hyperparameter file, no heuristics in the final table, no progress bar nor TensorBoard."""
+    return options.from_mapping(sb3_trainer.Args, {
+        **spec["train"], "algo": spec["algo"], "env": spec["env"], "hyperparams": str(hp_file),
+        "run_dir": str(run_dir), "seed": int(config.get("seed", spec["seed"])), "compare": False,
+        "progress_bar": False, "tensorboard": False}, "the sweep's train section")
 
-    import train
+
+def run_trial(config: dict[str, Any], spec: dict[str, Any]) -> None:
+    """One Tune trial: :func:`kkgym.training.sb3_trainer.run` with the trial's hyperparameters (a
+    new run, or the continuation of the one in the trial's Tune checkpoint)."""
+    from ray import tune
 
     ctx = tune.get_context()
     run_dir = Path.cwd() / f"{RUN_FOLDER_PREFIX}{ctx.get_trial_id()}"
     reporter = TrialReporter(run_dir)
-    common_flags = ["--no-progress-bar", "--no-tensorboard"]
     ckpt = tune.get_checkpoint()
+    args: sb3_trainer.Args | None
     if ckpt is not None:
         shutil.rmtree(run_dir, ignore_errors=True)
         ckpt.to_directory(str(run_dir))
-        if train.run_status(run_dir).get("state") == "finished":
-            argv = None  # it had finished: only its last report was lost
+        if runs.run_status(run_dir).get("state") == "finished":
+            args = None  # it had finished: only its last report was lost
         else:
-            argv = ["--resume", str(run_dir), *common_flags]
+            args = sb3_trainer.Args(resume=str(run_dir), progress_bar=False, tensorboard=False)
     else:
         # A trial restarted without a checkpoint (interrupted before its first one) finds its
         # earlier attempt's folder in the same trial working directory: it starts again from step 0.
@@ -404,24 +483,16 @@ def run_trial(config: dict[str, Any], spec: dict[str, Any]) -> None:
         entry = apply_params(spec["base"], config.get("params", {}))
         hp_file = Path.cwd() / f"hyperparams-{ctx.get_trial_id()}.yml"
         write_best_yaml(hp_file, spec["env"], entry, f"trial {ctx.get_trial_id()}")
-        argv = ["--algo", spec["algo"], "--env", spec["env"], "--hyperparams", str(hp_file),
-                "--run-dir", str(run_dir), "--seed", str(config.get("seed", spec["seed"])),
-                "--no-compare", *common_flags]
-        for key, value in spec["train"].items():
-            flag = "--" + key.replace("_", "-")
-            if isinstance(value, bool):
-                argv.append(flag if value else "--no-" + key.replace("_", "-"))
-            else:
-                argv += [flag, json.dumps(value) if isinstance(value, dict) else str(value)]
-    if argv is not None:
-        result = train.main(argv, on_event=reporter)
+        args = trial_args(config, spec, run_dir, hp_file)
+    if args is not None:
+        result = sb3_trainer.run(args, on_event=reporter)
         if result.interrupted:
-            raise RuntimeError(f"train.py run {run_dir} was interrupted ({result.signal})")
+            raise RuntimeError(f"the run {run_dir} was interrupted ({result.signal})")
     reporter.report(final_record(run_dir), final=True)
 
 
 def final_record(run_dir: Path) -> dict[str, Any]:
-    """A finished train.py run's result for Tune: its final evaluation's figures (this run's row)
+    """A finished run's result for Tune: its final evaluation's figures (this run's row)
     if it made one, else its last periodic evaluation's."""
     ev = json.loads((run_dir / "evaluation.json").read_text()) if (
         run_dir / "evaluation.json").is_file() else None
@@ -445,8 +516,10 @@ def final_record(run_dir: Path) -> dict[str, Any]:
 # ----- the driver --------------------------------------------------------------------------------------
 @dataclass
 class SweepArgs:
+    """sweep options"""
+
     sweep: str = ""
-    """the sweep file (YAML; see kkgym/training/sweep.py and kkgym/training/sweeps/)"""
+    """the sweep file (YAML; see kkgym.training.sweep), or the name of one the package ships"""
     num_samples: int | None = None
     """trials to run (default: the file's num_samples)"""
     seeds: int | None = None
@@ -473,17 +546,32 @@ class SweepArgs:
     """at most this many trials at once (default: as many as the CPUs allow)"""
     out: str | None = None
     """where to write the best hyperparameters (default: the sweep folder's best.yml)"""
+    check: bool = False
+    """read and check the sweep file, print what would run, and stop (Ray is not started)"""
 
 
-def build_parser() -> Any:
-    from train import build_parser_for
-
-    p = build_parser_for(SweepArgs, prog="python train.py --sweep",
-                         description=__doc__.split("\n\n")[0])
-    for a in p._actions:  # floats: build_parser_for knows ints and strings
-        if a.dest == "cpus_per_trial":
-            a.type = float
+def build_parser(prog: str = "kkgym sweep") -> argparse.ArgumentParser:
+    """The options of :class:`SweepArgs`, the sweep file as the first argument (``--sweep FILE``
+    also, train.py's spelling)."""
+    p = options.build_parser_for(SweepArgs, prog=prog, description=__doc__.split("\n\n")[0],
+                                 epilog=f"shipped sweep files (FILE|NAME): {', '.join(shipped_sweeps())}")
+    for a in p._actions:
+        if a.dest == "sweep":  # the flag stays for train.py --sweep FILE; the help shows FILE|NAME
+            a.help = argparse.SUPPRESS
+    p.add_argument("file", nargs="?", metavar="FILE|NAME", default=None,
+                   help="the sweep file, or the name of a shipped one (e.g. ppo-land-flat)")
     return p
+
+
+def parse_args(argv: Sequence[str], prog: str = "kkgym sweep") -> SweepArgs:
+    """:class:`SweepArgs` from a command line (the file given as FILE|NAME or ``--sweep FILE``)."""
+    parser = build_parser(prog)
+    ns_args, _ = options.parse_args_for(SweepArgs, parser, argv)
+    file = parser.parse_args(argv).file
+    if file is not None and ns_args.sweep and file != ns_args.sweep:
+        raise TrainError(f"two sweep files: {ns_args.sweep} and {file}")
+    ns_args.sweep = file or ns_args.sweep
+    return ns_args
 
 
 @dataclass
@@ -497,45 +585,59 @@ class SweepResult:
     summary: dict[str, Any]
 
 
-def run_sweep(argv: Sequence[str], callbacks: Sequence[Any] = ()) -> SweepResult:
-    """Run (or resume) the sweep the command line names; see the module docstring.
-    ``callbacks``: Tune callbacks (``ray.tune.Callback``) of a new sweep (a resumed one keeps
-    those it was started with)."""
-    from train import TrainError, parse_args_for
-
-    args, _ = parse_args_for(SweepArgs, build_parser(), argv)
+def prepare(args: SweepArgs) -> tuple[SweepSpec, str, str]:
+    """The sweep file read and checked with the command line's overrides (TrainError on a bad
+    one, before Ray starts), the sweep's name and its storage path."""
     if not args.sweep:
-        raise TrainError("--sweep FILE is required")
+        raise TrainError("give the sweep file: kkgym sweep FILE|NAME")
+    if args.total_timesteps is not None and args.total_timesteps < 1:
+        raise TrainError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
     try:
         spec = load_sweep(args.sweep, {
             "num_samples": args.num_samples, "seeds": args.seeds, "hyperparams": args.hyperparams,
-            "cpus_per_trial": args.cpus_per_trial, "max_concurrent": args.max_concurrent})
+            "cpus_per_trial": args.cpus_per_trial, "max_concurrent": args.max_concurrent},
+            train={"total_timesteps": args.total_timesteps})
     except ValueError as err:
         raise TrainError(str(err)) from None
-    if args.seeds is not None:
-        spec.search = {}
-    if args.total_timesteps is not None:
-        if args.total_timesteps < 1:
-            raise TrainError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
-        spec.train["total_timesteps"] = args.total_timesteps
     name = args.name or Path(args.sweep).stem
     storage = args.storage_path if "://" in args.storage_path else str(
         Path(args.storage_path).resolve())
+    return spec, name, storage
+
+
+def describe(spec: SweepSpec, name: str, storage: str) -> str:
+    """What a sweep will run, in a few lines (``kkgym sweep --check``)."""
+    trials = (f"{spec.seeds} seeds ({spec.seed}..{spec.seed + int(spec.seeds or 0) - 1})"
+              if spec.is_seed_sweep else f"{spec.num_samples} trials")
+    lines = [f"sweep {name} ({spec.source}): {trials} of {spec.algo} on {spec.env}, "
+             f"{_budget(spec)} steps each -> {storage.rstrip('/')}/{name}",
+             f"  hyperparameters from {spec.hyperparams}[{spec.env}]",
+             f"  train: {json.dumps(spec.train)}",
+             f"  metric: {spec.metric} ({spec.mode}); {spec.cpus_per_trial:g} CPU per trial"]
+    if not spec.is_seed_sweep:
+        lines += [f"  search ({spec.search_alg}): {json.dumps(spec.search)}",
+                  f"  scheduler: {json.dumps(spec.scheduler)}"]
+    return "\n".join(lines)
+
+
+def run_sweep(args: SweepArgs | Sequence[str], callbacks: Sequence[Any] = ()) -> SweepResult:
+    """Run (or resume) the sweep ``args`` (or a command line) say; see the module docstring.
+    ``callbacks``: Tune callbacks (``ray.tune.Callback``) of a new sweep (a resumed one keeps
+    those it was started with)."""
+    if not isinstance(args, SweepArgs):
+        args = parse_args(args)
+    spec, name, storage = prepare(args)
     with ray_session(args.address, args.num_cpus, args.object_store_mb):
         return _fit(spec, name, storage, args, list(callbacks))
 
 
 def _budget(spec: SweepSpec) -> int:
-    if "total_timesteps" in spec.train:
-        return int(spec.train["total_timesteps"])
-    return int(float(spec.base["n_timesteps"]))
+    return budget_of(spec.train, spec.base)
 
 
 def _fit(spec: SweepSpec, name: str, storage: str, args: SweepArgs,
          callbacks: list[Any]) -> SweepResult:
     from ray import tune
-
-    from train import TrainError
 
     exp_path = f"{storage.rstrip('/')}/{name}"
     trainable = tune.with_resources(
@@ -605,7 +707,7 @@ def _scheduler(spec: SweepSpec) -> Any:
     eval_freq = int(spec.train.get("eval_freq", 100_000))
     if kind == "asha":
         # ASHA stops a trial whose time reaches max_t, and a trial's last periodic evaluation can
-        # fall on the budget itself: one step more lets the final report (train.py's final
+        # fall on the budget itself: one step more lets the final report (the run's final
         # evaluation and the run folder) through.
         return ASHAScheduler(time_attr="num_timesteps", max_t=budget + 1,
                              grace_period=int(cfg.pop("grace_period", min(2 * eval_freq, budget))),
@@ -661,8 +763,8 @@ def _summarize(spec: SweepSpec, name: str, exp_path: str, grid: Any, args: Sweep
             f"{spec.metric} {best[spec.metric]:.4g} (mean reward {best['mean_reward']:.4g}) after "
             f"{best['num_timesteps']} steps, seed {best['seed']}.\n"
             f"{len(done)} of {len(trials)} trials finished; written by "
-            f"python train.py --sweep {spec.source}.\n"
-            f"Train it: python train.py --algo {spec.algo} --env {spec.env} --hyperparams "
+            f"kkgym sweep {spec.source}.\n"
+            f"Train it: kkgym train --algo {spec.algo} --env {spec.env} --hyperparams "
             f"{best_yaml}"))
         summary["best"] = best
         summary["best_yaml"] = str(best_yaml)
@@ -728,19 +830,23 @@ def summary_markdown(spec: SweepSpec, summary: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cli(argv: Sequence[str] | None = None) -> int:
-    from train import TrainError
-
+def cli(argv: Sequence[str] | None = None, prog: str = "kkgym sweep") -> int:
+    """``kkgym sweep``: 0 when at least one trial finished (or ``--check`` found the file good),
+    1 when none did, 2 on a usage error."""
     try:
-        result = run_sweep(list(sys.argv[1:] if argv is None else argv))
+        args = parse_args(list(sys.argv[1:] if argv is None else argv), prog)
+        if args.check:
+            print(describe(*prepare(args)))
+            return 0
+        result = run_sweep(args)
     except (TrainError, ImportError, ValueError) as err:
-        print(f"train.py --sweep: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
     if result.summary["finished"] == 0:
-        print("train.py --sweep: no trial finished", file=sys.stderr)
+        print(f"{prog}: no trial finished", file=sys.stderr)
         return 1
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(cli(prog="python -m kkgym.training.sweep"))
