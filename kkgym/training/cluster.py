@@ -2,9 +2,11 @@
 (:mod:`kkgym.training.rllib`).
 
 One rule for both: ``--address`` (or Ray's own ``RAY_ADDRESS``) joins a running cluster, and the
-code of this checkout (``train.py``, ``agents/``, ``kkgym/``, the sweep files) is shipped to it as
-the job's ``working_dir``, so a node needs only the same Python packages installed, not a copy of
-the repository; without an address, a local Ray starts with the machine's cores (or
+``kkgym`` package this process runs (an installed wheel's or a checkout's, with its hyperparameter
+and sweep files) is shipped to it as the job's ``py_modules``, so a node needs only kkgym's
+dependencies installed, not kkgym itself nor a checkout: the trials and env runners import the
+driver's code. The sweep file and the hyperparameter file are read by the driver, which sends the
+trials their entries. Without an address, a local Ray starts with the machine's cores (or
 ``num_cpus``). Ray, Tune and RLlib are the ``scale`` extra: a missing one fails here with the
 command that installs it.
 """
@@ -17,12 +19,17 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-#: The repository root (train.py's folder): what a cluster job ships as its working_dir.
-REPO_ROOT = Path(__file__).resolve().parents[2]
-#: Never shipped: the virtual environment, run folders, figures, caches (Ray also skips what
-#: .gitignore lists).
-SHIP_EXCLUDES = [".git", ".venv", "runs", "figures", "**/__pycache__", "**/*.nbi", "**/*.nbc",
-                 ".pytest_cache", ".mypy_cache", ".ruff_cache", ".hypothesis"]
+#: The ``kkgym`` package folder this process imported: what a cluster job ships as a py_module.
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+#: Never shipped: compiled bytecode and numba's compile cache (each node compiles its own, for
+#: its CPU), and what tools leave beside the sources.
+SHIP_EXCLUDES = ["**/__pycache__", "**/*.pyc", "**/*.nbi", "**/*.nbc", ".pytest_cache",
+                 ".mypy_cache", ".ruff_cache", ".hypothesis"]
+
+
+def runtime_env() -> dict[str, Any]:
+    """The Ray runtime environment of a job on a cluster: this kkgym package as a py_module."""
+    return {"py_modules": [str(PACKAGE_DIR)], "excludes": list(SHIP_EXCLUDES)}
 
 
 def require_ray() -> Any:
@@ -55,8 +62,8 @@ def ray_session(address: str | None = None, num_cpus: int | None = None,
     an error. Yields the cluster's resources (``{"CPU": 2.0, ...}``).
 
     ``num_cpus`` and ``object_store_mb`` size a local Ray (ValueError with an address: a running
-    cluster has its own). ``ship_code``: send this checkout as the job's working_dir (default:
-    when joining a cluster, whose nodes may not have it).
+    cluster has its own). ``ship_code``: send this kkgym package to the job (:func:`runtime_env`;
+    default: when joining a cluster, whose nodes may not have it).
     """
     ray = require_ray()
     addr = cluster_address(address)
@@ -80,7 +87,7 @@ def ray_session(address: str | None = None, num_cpus: int | None = None,
     else:
         kwargs["address"] = addr
     if ship_code if ship_code is not None else addr is not None:
-        kwargs["runtime_env"] = {"working_dir": str(REPO_ROOT), "excludes": SHIP_EXCLUDES}
+        kwargs["runtime_env"] = runtime_env()
     ray.init(**kwargs)
     try:
         yield ray.cluster_resources()

@@ -24,11 +24,10 @@ pytest.importorskip("ray.tune")
 pytest.importorskip("optuna")
 pytest.importorskip("stable_baselines3")
 
-import train  # noqa: E402
 from kkgym.control import models  # noqa: E402
+from kkgym.training import cluster, runs, sb3_trainer, zoo_format  # noqa: E402
 from kkgym.training import rllib as R  # noqa: E402
 from kkgym.training import sweep as S  # noqa: E402
-from kkgym.training import zoo_format  # noqa: E402
 from kkgym.training.cluster import cluster_address, ray_session  # noqa: E402
 
 # One local Ray at a time: under `pytest -n 2 --dist loadfile` (make test) the file runs in one
@@ -107,15 +106,70 @@ def test_seed_statistics_is_the_student_t_interval() -> None:
     assert S.seed_statistics([1.0])["n"] == 1 and math.isnan(S.seed_statistics([1.0])["std"])
 
 
-def test_train_py_dispatches_the_other_modes() -> None:
-    assert train.other_mode(["--sweep", "x.yml"]) == "sweep"
-    assert train.other_mode(["--env", ENV, "--backend", "rllib"]) == "rllib"
-    assert train.other_mode(["--backend=sb3"]) is None and train.other_mode([]) is None
-    assert train._without_backend(["--backend", "rllib", "--seed", "1"]) == ["--seed", "1"]
+def test_the_train_command_dispatches_the_other_modes(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
-        train.other_mode(["--backend", "jax"])
+        sb3_trainer.cli(["--backend", "jax"])
     assert exc.value.code == 2
-    assert train.cli(["--sweep", "/nonexistent/sweep.yml"]) == 2  # an error, not a traceback
+    assert sb3_trainer.cli(["--sweep", "/nonexistent/sweep.yml"]) == 2  # an error, not a traceback
+    assert "no sweep file" in capsys.readouterr().err
+    # --backend rllib (either spelling) is the RLlib trainer's command line, its errors its own
+    for argv in (["--backend", "rllib"], ["--backend=rllib"]):
+        assert sb3_trainer.cli([*argv, "--env", "NoSuchEnv-v0", "--run-dir", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("kkgym train --backend rllib: error:") and "NoSuchEnv-v0" in err
+
+
+def test_shipped_sweeps_are_found_by_name_and_check_without_ray(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """``kkgym sweep NAME`` finds a shipped file, whose ``hyperparams: ../hyperparams/ppo.yml``
+    resolves against the file's folder from any working folder; --check starts no Ray."""
+    monkeypatch.chdir(tmp_path)
+    assert set(S.shipped_sweeps()) >= {"ppo-land-flat", "ppo-land-flat-seeds"}
+    for name in S.shipped_sweeps():
+        spec = S.load_sweep(name)
+        assert spec.hyperparams.resolve() == (zoo_format.HYPERPARAMS_DIR / "ppo.yml").resolve()
+        assert S.cli([name, "--check"]) == 0
+        out = capsys.readouterr().out
+        assert out.startswith(f"sweep {name} (") and "ppo on FallingTorus-v0" in out
+    assert not ray.is_initialized()
+    assert S.cli(["--seeds", "3", "ppo-land-flat", "--check"]) == 0  # a seed sweep of that file
+    assert "3 seeds (0..2)" in capsys.readouterr().out
+    assert S.cli(["no-such-sweep", "--check"]) == 2
+    assert "ppo-land-flat" in capsys.readouterr().err  # names what ships
+
+
+def test_a_grace_period_beyond_the_budget_is_a_clear_error_before_ray(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 29, defect 3: ASHA's grace period above the trials' budget ended in Ray's
+    ``AssertionError: grace_period must be <= max_t!`` after Ray had started."""
+    sweep = _sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 100_000})
+    with pytest.raises(ValueError, match=r"grace_period = 100000 .* budget of 1024 steps"):
+        S.load_sweep(sweep)
+    # the command line's budget counts too: the shipped file's 100k grace, 50k steps
+    assert S.cli(["ppo-land-flat", "--total-timesteps", "50000", "--check"]) == 2
+    err = capsys.readouterr().err
+    assert "grace_period = 100000" in err and "50000" in err
+    assert not ray.is_initialized()
+    with pytest.raises(ValueError, match="reduction_factor"):
+        S.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "reduction_factor": 1}))
+    S.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 1024}))  # = budget
+    with pytest.raises(ValueError, match="train: total_timesteps must be an integer"):
+        S.load_sweep(_sweep_file(tmp_path, train={"total_timesteps": 1000.5}))
+
+
+def test_a_trial_calls_the_run_with_a_dataclass(tmp_path: Path) -> None:
+    """A trial's options are an Args built from the sweep file (no command line in between)."""
+    spec = S.load_sweep(_sweep_file(tmp_path, train={
+        "total_timesteps": 3e3, "eval_freq": 256, "env_kwargs": {"disturbance": 0.0}}))
+    args = S.trial_args({"seed": np.int64(4)}, {"train": spec.train, "algo": spec.algo,
+                                                "env": spec.env, "seed": spec.seed},
+                        tmp_path / "run", tmp_path / "hp.yml")
+    assert isinstance(args, sb3_trainer.Args)
+    assert (args.total_timesteps, args.seed, args.eval_freq) == (3000, 4, 256)
+    assert type(args.total_timesteps) is int and type(args.seed) is int
+    assert args.env_kwargs == {"disturbance": 0.0} and args.hyperparams == str(tmp_path / "hp.yml")
+    assert not (args.compare or args.progress_bar or args.tensorboard)
 
 
 def test_cluster_address_and_local_sizes(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -161,8 +215,51 @@ def local_ray() -> Iterator[None]:
 
 
 def _run(tmp_path: Path, sweep: Path, *extra: str, **kw: Any) -> S.SweepResult:
-    return S.run_sweep(["--sweep", str(sweep), "--storage-path", str(tmp_path / "sweeps"),
-                        "--name", "s", *extra], **kw)
+    return S.run_sweep([str(sweep), "--storage-path", str(tmp_path / "sweeps"), "--name", "s",
+                        *extra], **kw)
+
+
+SHIPPED_PROBE = """
+import sys
+from pathlib import Path
+
+import ray
+
+from kkgym.training.cluster import ray_session
+
+
+@ray.remote(num_cpus=1)
+def where():
+    import kkgym
+    from kkgym.training import sweep, zoo_format
+
+    pkg = Path(kkgym.__file__).parent
+    return (kkgym.__file__, sweep.shipped_sweeps(), (zoo_format.HYPERPARAMS_DIR / "ppo.yml").is_file(),
+            len([*pkg.rglob("*.nbi"), *pkg.rglob("*.nbc")]))
+
+
+with ray_session(sys.argv[1]):  # joining a cluster: the package goes with the job
+    print(repr(ray.get(where.remote(), timeout=300)))
+"""
+
+
+def test_a_job_on_a_cluster_imports_the_drivers_package(tmp_path: Path, local_ray: None) -> None:
+    """Joining a cluster (an address), the driver's kkgym package goes to the job as a py_module
+    (:func:`kkgym.training.cluster.runtime_env`): a worker imports that copy, with its
+    hyperparameter and sweep files and without compile caches, so nodes need no checkout."""
+    import ast
+    import subprocess
+    import sys
+
+    address = ray.get_runtime_context().gcs_address
+    env = {**os.environ, "PYTHONPATH": str(cluster.PACKAGE_DIR.parent)}
+    out = subprocess.run([sys.executable, "-c", SHIPPED_PROBE, address], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=600, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    file, sweeps, hp, caches = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert not Path(file).resolve().is_relative_to(cluster.PACKAGE_DIR.parent), file
+    assert "py_modules" in file
+    assert "ppo-land-flat" in sweeps and hp and caches == 0
 
 
 def test_two_trial_sweep_writes_a_yaml_train_reads_back(tmp_path: Path, local_ray: None) -> None:
@@ -185,16 +282,19 @@ def test_two_trial_sweep_writes_a_yaml_train_reads_back(tmp_path: Path, local_ra
         best["params"]["policy_kwargs.log_std_init"])
     ranked = sorted(result.trials, key=lambda t: -t["success_rate"])
     assert best["success_rate"] == ranked[0]["success_rate"]
-    r = train.main(["--hyperparams", str(result.best_yaml), "--run-dir", str(tmp_path / "again"),
-                    "--total-timesteps", "64", "--no-progress-bar", "--no-tensorboard",
-                    "--eval-freq", "0", "--final-eval-episodes", "0"])
+    r = sb3_trainer.main(["--hyperparams", str(result.best_yaml), "--run-dir",
+                          str(tmp_path / "again"), "--total-timesteps", "64", "--no-progress-bar",
+                          "--no-tensorboard", "--eval-freq", "0", "--final-eval-episodes", "0"])
     assert not r.interrupted and r.num_timesteps >= 64
     # the final report brought the whole run folder back as a Tune checkpoint
     ckpts = sorted(Path(best["path"]).glob("checkpoint_*"))
     assert ckpts and (ckpts[-1] / "model.zip").is_file()
     assert (ckpts[-1] / "evaluation.json").is_file()
     assert "| trial |" in (tmp_path / "sweeps" / "s" / "summary.md").read_text()
-    with pytest.raises(train.TrainError, match="exists"):
+    # the trials' runs were called as functions: their args.json record the equivalent command
+    trial_args = json.loads(next(Path(best["path"]).glob("train-*/args.json")).read_text())
+    assert trial_args["command"][:2] == ["kkgym", "train"] and "--no-compare" in trial_args["command"]
+    with pytest.raises(runs.TrainError, match="exists"):
         _run(tmp_path, _sweep_file(tmp_path))
 
 
