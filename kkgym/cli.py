@@ -10,6 +10,9 @@ policies for the RL Zoo.
     kkgym card FallingTorus-v0 --algo sac
     kkgym cache [--clear]
     kkgym zoo-export rl-trained-agents                         # then: python -m rl_zoo3.enjoy -f ...
+    kkgym train --algo sac --total-timesteps 200000            # a training run (kkgym train --help)
+    kkgym sweep ppo-land-flat --num-samples 16                 # a Ray Tune sweep (the scale extra)
+    kkgym publish --out my-policies runs/<run>                 # a finished run as a shipped policy
 
 A policy (``--policy``) is ``pretrained`` (the shipped policy of ``--algo``, default ppo), a
 heuristic by name with optional arguments (``zero``, ``random``, ``pd``, ``pd:kp=5,kd=2``,
@@ -281,6 +284,34 @@ def cmd_zoo_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(argv: Sequence[str]) -> int:
+    from kkgym.training.sb3_trainer import cli
+
+    return cli(argv, prog="kkgym train")
+
+
+def cmd_sweep(argv: Sequence[str]) -> int:
+    from kkgym.training.sweep import cli
+
+    return cli(argv, prog="kkgym sweep")
+
+
+def cmd_publish(argv: Sequence[str]) -> int:
+    from kkgym.training.publish import main
+
+    return main(argv, prog="kkgym publish")
+
+
+#: The training commands (kkgym.training; the train extra, and scale for Ray): their options are
+#: their trainers' dataclasses, parsed by their own parsers, so :func:`main` hands them the rest
+#: of the command line (their subparsers below only list them in ``kkgym --help``).
+TRAINING_COMMANDS = {
+    "train": (cmd_train, "train a policy (stable-baselines3, or --backend rllib), then table it"),
+    "sweep": (cmd_sweep, "a hyperparameter or seed sweep of training runs on Ray Tune"),
+    "publish": (cmd_publish, "a finished run as a policy with its manifest entry and model card"),
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="kkgym", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -327,10 +358,16 @@ def build_parser() -> argparse.ArgumentParser:
     z.add_argument("folder", help="the Zoo's log folder (-f of rl_zoo3.enjoy)")
     z.add_argument("--env", nargs="+", default=None, help="only these ids (default: all)")
     z.set_defaults(run=cmd_zoo_export)
+
+    for name, (_, text) in TRAINING_COMMANDS.items():
+        sub.add_parser(name, help=f"{text} (kkgym {name} --help)", add_help=False)
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    rest = list(sys.argv[1:] if argv is None else argv)
+    if rest and rest[0] in TRAINING_COMMANDS:
+        return TRAINING_COMMANDS[rest[0]][0](rest[1:])
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args))

@@ -10,7 +10,7 @@ The files are package data of kkgym (this folder): ``{algo}-{env_id}.zip`` (a st
 loadable with plain ``PPO.load`` too), ``{algo}-{env_id}.vecnormalize.pkl`` (the observation
 statistics of training, applied by :func:`load`), ``{algo}-{env_id}.md`` (the model card, generated
 from ``manifest.json`` by :func:`write_cards`) and ``manifest.json`` (how each was trained and how it
-evaluates: written by ``python -m kkgym.training.publish`` in the checkout). Loading needs the ``train`` extra
+evaluates: written by ``kkgym publish``). Loading needs the ``train`` extra
 (``pip install "kkgym[train]"``: stable-baselines3 and torch).
 """
 
@@ -150,7 +150,7 @@ def train_command(entry: Mapping[str, Any]) -> str:
     ``kkgym.training.publish`` recorded it, else the one its recorded arguments imply."""
     if entry.get("train_command"):
         return str(entry["train_command"])
-    cmd = f"python train.py --algo {entry['algo']} --env {entry['env_id']} --seed {entry['seed']}"
+    cmd = f"kkgym train --algo {entry['algo']} --env {entry['env_id']} --seed {entry['seed']}"
     # The run's length, when it was not the hyperparameter file's n_timesteps: SB3 stops at the
     # first rollout boundary past the total, so the recorded step count reproduces the same run.
     sel = entry.get("selected") or {}
@@ -160,7 +160,7 @@ def train_command(entry: Mapping[str, Any]) -> str:
     if total and abs(total - planned) >= rollout:
         cmd += f" --total-timesteps {total}"
     # The best periodic evaluation depends on when and on how many episodes the run evaluated
-    # (recorded by kkgym.training.publish --best since 2026-12-17; train.py's defaults otherwise).
+    # (recorded by kkgym publish --best since 2026-12-17; kkgym train's defaults otherwise).
     if sel.get("eval_freq") not in (None, _TRAIN_EVAL_FREQ):
         cmd += f" --eval-freq {sel['eval_freq']}"
     if sel.get("eval_episodes") not in (None, _TRAIN_EVAL_EPISODES):
@@ -170,8 +170,8 @@ def train_command(entry: Mapping[str, Any]) -> str:
     return cmd
 
 
-#: train.py's defaults of --eval-freq and --eval-episodes (tests/agents/test_pretrained_loader.py checks them
-#: against train.py's).
+#: kkgym train's defaults of --eval-freq and --eval-episodes (tests/agents/test_pretrained_loader.py checks
+#: them against kkgym.training.sb3_trainer.Args).
 _TRAIN_EVAL_FREQ = 100_000
 _TRAIN_EVAL_EPISODES = 32
 
@@ -179,7 +179,7 @@ _TRAIN_EVAL_EPISODES = 32
 def publish_command(entry: Mapping[str, Any]) -> str:
     """The command that published it (``--best``: the run's best periodic evaluation)."""
     best = " --best" if entry.get("selected") else ""
-    return f"python -m kkgym.training.publish{best} runs/{entry.get('run', '<run>')}"
+    return f"kkgym publish{best} runs/{entry.get('run', '<run>')}"
 
 
 def model_card(entry: Mapping[str, Any]) -> str:

@@ -84,7 +84,8 @@ def test_shipped_cards_are_generated_from_the_manifest() -> None:
         text = p.card.read_text()
         lo, hi = p.success_ci95
         assert f"{100 * p.success_rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]" in text, p.name
-        assert f"python train.py --algo {p.algo} --env {p.env_id}" in text
+        assert f"kkgym train --algo {p.algo} --env {p.env_id}" in text
+        assert "kkgym publish" in text  # commands a pip user can run
         assert f'kkgym.pretrained.load("{p.env_id}", algo="{p.algo}")' in text
         assert f"{p.training_steps:,} environment steps" in text
         for k, v in p.entry["versions"].items():
@@ -112,12 +113,11 @@ def test_train_command_reproduces_the_run_length() -> None:
 
 def test_train_command_repeats_a_best_selections_evaluations() -> None:
     """A policy published with --best was chosen among the run's periodic evaluations: its command
-    repeats their frequency and size where they were not train.py's defaults (which are checked
-    against train.py's own)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-    import train
+    repeats their frequency and size where they were not kkgym train's defaults (which are checked
+    against its own)."""
+    from kkgym.training.sb3_trainer import Args
 
-    defaults = train.Args()
+    defaults = Args()
     assert (defaults.eval_freq, defaults.eval_episodes) == (P._TRAIN_EVAL_FREQ,
                                                             P._TRAIN_EVAL_EPISODES)
     entry = dict(P.find("FallingTorus-v0").entry)
