@@ -117,3 +117,20 @@ def test_watch_on_screen_without_a_display_says_how_to_record(
     assert cli.main(["watch", "FallingTorus-v0", "--policy", "zero"]) == 2
     err = capsys.readouterr().err
     assert "needs a display" in err and "--gif" in err
+
+
+def test_the_training_commands_are_listed_and_have_their_own_options(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    out = subprocess.run([sys.executable, "-m", "kkgym", "--help"], capture_output=True, text=True,
+                         check=False).stdout
+    for name in ("train", "sweep", "publish"):
+        assert name in out
+    for argv, needle in ((["train", "--help"], "--total-timesteps"),
+                         (["train", "--backend", "rllib", "--help"], "--num-env-runners"),
+                         (["sweep", "--help"], "ppo-land-flat"),
+                         (["publish", "--help"], "--out")):
+        with pytest.raises(SystemExit) as exc:
+            cli.main(argv)
+        assert exc.value.code == 0 and needle in capsys.readouterr().out
+    assert cli.main(["train", "--env", "NoSuchEnv-v0"]) == 2
+    assert capsys.readouterr().err.startswith("kkgym train: error:")

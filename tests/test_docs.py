@@ -167,8 +167,9 @@ def _options_exist(cmd: list[str], program: tuple[str, ...], where: str) -> None
 
 
 def _mode(cmd: list[str]) -> list[str]:
-    """train.py's modes have their own options (``train.py --sweep F --help``, ``--backend rllib``)."""
-    if Path(cmd[1]).name != "train.py":
+    """The training command's modes have their own options (``train.py --sweep F --help``,
+    ``train.py --backend rllib --help``, ``kkgym train --backend rllib --help``)."""
+    if Path(cmd[1]).name != "train.py" and cmd[:2] != ["kkgym", "train"]:
         return []
     if "--sweep" in cmd:
         return ["--sweep", "FILE"]
@@ -195,7 +196,9 @@ def check_command(cmd: list[str], where: str) -> None:
     elif head == "kkgym":
         sub = rest[0]
         assert not sub.startswith("-"), f"{where}: `{' '.join(cmd)}` names no subcommand"
-        _options_exist(cmd, (sys.executable, "-m", "kkgym", sub), where)
+        mode = _mode(cmd)  # its own flag is kkgym train's, not in the mode's help
+        _options_exist([a for a in cmd if not mode or a != "--backend"],
+                       (sys.executable, "-m", "kkgym", sub, *mode), where)
     elif head in ("python", "python3"):
         if rest[0] == "-m":
             module = rest[1]

@@ -1,5 +1,6 @@
 """The wheel as a new user installs it: built from the sources, installed into a fresh venv outside
-the checkout, with the pretrained policies, cards, LICENSE and the ``kkgym`` command in it.
+the checkout, with the pretrained policies, cards, LICENSE and the ``kkgym`` command in it, which
+trains (``kkgym train``), reads a shipped sweep file (``kkgym sweep NAME --check``) and publishes.
 
 The venv reuses this interpreter's installed dependencies (a ``.pth`` line naming its
 site-packages, whose own ``.pth`` files, such as the editable kkgym's, are not run) and gets kkgym
@@ -8,6 +9,7 @@ itself only from the wheel (``pip install --no-deps``), so the test needs no net
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import site
@@ -80,6 +82,7 @@ def test_wheel_in_a_fresh_venv(tmp_path: Path) -> None:
         if p.suffix in (".zip", ".pkl", ".md", ".json"):
             assert p.name in shipped, p.name
     assert any(n.startswith("kkgym/training/hyperparams/") and n.endswith(".yml") for n in names)
+    assert any(n.startswith("kkgym/training/sweeps/") and n.endswith(".yml") for n in names)
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
     assert "kkgym = kkgym.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
 
@@ -98,3 +101,23 @@ def test_wheel_in_a_fresh_venv(tmp_path: Path) -> None:
     assert out.strip().endswith("ok"), out
     listing = _run([str(venv / "bin" / "kkgym"), "list"], cwd=work, env=env)
     assert "FallingTorusChaotic-v0" in listing and "pretrained policies" in listing
+
+    # Training from the wheel, in a folder with no checkout: the shipped hyperparameters, a run
+    # folder with its model and final table, a shipped sweep file by name, publishing elsewhere.
+    kkgym = str(venv / "bin" / "kkgym")
+    run_dir = work / "run"
+    _run([kkgym, "train", "--total-timesteps", "2048", "--n-envs", "8", "--eval-freq", "0",
+          "--final-eval-episodes", "2", "--no-progress-bar", "--no-tensorboard", "--run-dir",
+          str(run_dir)], cwd=work, env=env)
+    assert (run_dir / "model.zip").is_file() and (run_dir / "evaluation.json").is_file()
+    record = json.loads((run_dir / "args.json").read_text())
+    hp_file = Path(record["resolved"]["hyperparams_file"])
+    assert hp_file.name == "ppo.yml" and hp_file.resolve().is_relative_to(venv.resolve()), hp_file
+    assert record["resolved"]["n_envs"] == 8 and record["resolved"]["total_timesteps"] == 2048
+    check = _run([kkgym, "sweep", "ppo-land-flat", "--check"], cwd=work, env=env)
+    assert "16 trials of ppo on FallingTorus-v0, 300000 steps each" in check, check
+    assert str(venv.resolve()) in check or str(venv) in check  # the package's hyperparams file
+    _run([kkgym, "publish", "--out", str(work / "policies"), "--episodes", "2", str(run_dir)],
+         cwd=work, env=env)
+    card = (work / "policies" / "ppo-FallingTorus-v0.md").read_text()
+    assert "kkgym train --algo ppo --env FallingTorus-v0" in card

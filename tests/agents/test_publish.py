@@ -79,3 +79,21 @@ def test_a_new_name_publishes_without_force(tmp_path: Path) -> None:
     assert entry["vecnormalize"] == "ppo-FallingTorus-v0.vecnormalize.pkl"
     assert entry["eval"]["success_rate"] == 1.0  # the shipped land-flat PPO, on 4 held-out seeds
     assert (dest / "ppo-FallingTorus-v0.md").is_file()
+
+
+def test_the_default_folder_is_the_packages_only_when_writable(tmp_path: Path) -> None:
+    """``kkgym publish`` without --out writes the package's own folder (a checkout's, or a
+    writable installed package's); a read-only one asks for --out instead of failing midway."""
+    import os
+
+    assert publish.default_out(tmp_path) == tmp_path
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as a user who may write a read-only folder (root)")
+        with pytest.raises(ValueError, match="--out DIR"):
+            publish.default_out(ro)
+    finally:
+        ro.chmod(0o755)
