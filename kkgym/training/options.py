@@ -35,8 +35,7 @@ class RunOptions:
     seed: int = 0
     """seed of python, numpy, torch and the environments"""
     run_dir: str | None = None
-    """the run folder (default: RUNS_ROOT/{env}__{algo}__{seed}__{timestamp}; algo rllib-ppo on
-    RLlib)"""
+    """the run folder (default: RUNS_ROOT/{env}__{algo}__{seed}__{timestamp})"""
     runs_root: str = "runs"
     """where run folders are created"""
     eval_freq: int = 100_000
@@ -50,8 +49,8 @@ class RunOptions:
     checkpoint_freq: int = 200_000
     """checkpoint every this many environment steps (0: only at the end or on a signal)"""
     hyperparams: str | None = None
-    """hyperparameter file, keyed by env id (default: the package's kkgym/training/hyperparams/
-    {algo}.yml, in the RL Zoo's format, or rllib_ppo.yml on RLlib)"""
+    """hyperparameter file, keyed by env id (default: the trainer's, in the package's
+    kkgym/training/hyperparams)"""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """JSON object of environment arguments, e.g. '{"disturbance": 0.0}' (over the file's env_kwargs)"""
     threads: int = 1
@@ -94,19 +93,21 @@ def flag(name: str) -> str:
 def build_parser_for(cls: type, prog: str, description: str,
                      choices: dict[str, list[str]] | None = None,
                      epilog: str | None = None,
-                     metavars: Mapping[str, str] | None = None) -> argparse.ArgumentParser:
+                     metavars: Mapping[str, str] | None = None,
+                     helps: Mapping[str, str] | None = None) -> argparse.ArgumentParser:
     """An argparse parser with a flag per field of the dataclass ``cls``, its docstring as help:
     bools get ``--x/--no-x``, dicts take JSON; every default is None, so that
     :func:`parse_args_for` can tell which were given. The options are grouped by the class that
-    declares them, the most derived first (its docstring's first line is the group's title)."""
+    declares them, the most derived first (its docstring's first line is the group's title).
+    ``helps`` replaces fields' docstrings (a trainer's own words for a shared option)."""
     parser = argparse.ArgumentParser(
         prog=prog, description=description, epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    docs = field_docs(cls)
+    docs = {**field_docs(cls), **(helps or {})}
     hints = get_type_hints(cls)
     defaults = cls()
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    meta = {"resume": "RUN_DIR", "init_from": "MODEL_ZIP", **(metavars or {})}
+    meta = {"resume": "RUN_DIR", "init_from": "MODEL_ZIP", "hyperparams": "FILE", **(metavars or {})}
     klasses = [k for k in cls.__mro__ if dataclasses.is_dataclass(k)]
     assigned: set[str] = set()
     for klass in klasses:

@@ -258,7 +258,10 @@ VERSIONED = ("kkgym", "gymnasium", "ray", "torch", "numpy")
 
 
 def build_parser(prog: str = "kkgym train --backend rllib") -> argparse.ArgumentParser:
-    return options.build_parser_for(Args, prog=prog, description=__doc__.split("\n\n")[0])
+    return options.build_parser_for(Args, prog=prog, description=__doc__.split("\n\n")[0], helps={
+        "hyperparams": f"RLlib hyperparameter file (default: {HYPERPARAMS_FILE})",
+        "run_dir": f"the run folder (default: RUNS_ROOT/{{env}}__{RUN_ALGO}__{{seed}}__{{timestamp}})",
+        "seed": "seed of the module, the learner and the environments"})
 
 
 @dataclass

@@ -52,6 +52,10 @@ from kkgym.training.runs import (
 )
 
 ALGOS = ["ppo", "sac", "td3", "a2c"]
+#: ``--backend``: stable-baselines3 (this module) or RLlib (:mod:`kkgym.training.rllib`).
+BACKENDS = ["sb3", "rllib"]
+#: Packages whose versions args.json records.
+VERSIONED = ("kkgym", "gymnasium", "stable_baselines3", "torch", "numpy")
 
 
 # ----- options -----------------------------------------------------------------------------------
@@ -92,8 +96,12 @@ OTHER_MODES = """other modes:
 def build_parser(prog: str = "kkgym train") -> argparse.ArgumentParser:
     """An argparse parser generated from :class:`Args` (defaults are None: see :func:`parse_args`),
     with ``--backend`` (sb3 here; rllib is :mod:`kkgym.training.rllib`'s parser)."""
-    parser = options.build_parser_for(Args, prog=prog, description=__doc__.split("\n\n")[0],
-                                      choices={"algo": ALGOS}, epilog=OTHER_MODES)
+    from kkgym.training.zoo_format import HYPERPARAMS_DIR
+
+    parser = options.build_parser_for(
+        Args, prog=prog, description=__doc__.split("\n\n")[0], choices={"algo": ALGOS},
+        epilog=OTHER_MODES, helps={"hyperparams": f"zoo-format YAML file of hyperparameters "
+                                                  f"(default: {HYPERPARAMS_DIR}/{{algo}}.yml)"})
     parser.add_argument("--backend", choices=BACKENDS, default="sb3",
                         help="the library that trains: stable-baselines3 (these options) or RLlib "
                              "(default: sb3)")
@@ -368,9 +376,8 @@ def run(args: Args, *, on_event: EventHook | None = None, given: set[str] | None
                 "mean_reward": mean_reward, "run_dir": str(run_dir)})
 
     def keep_best(success_rate: float, mean_reward: float) -> None:
-        key = (-math.inf if math.isnan(success_rate) else success_rate, mean_reward)
-        if best and key <= (-math.inf if best["success_rate"] is None else best["success_rate"],
-                            best["mean_reward"]):
+        if best and runs.eval_key(success_rate, mean_reward) <= runs.eval_key(
+                best["success_rate"], best["mean_reward"]):
             return
         atomic_write(run_dir / BEST_MODEL_ZIP, model.save)
         if vecnorm is not None:
@@ -449,9 +456,6 @@ def run(args: Args, *, on_event: EventHook | None = None, given: set[str] | None
 
 
 
-#: Packages whose versions args.json records.
-VERSIONED = ("kkgym", "gymnasium", "stable_baselines3", "torch", "numpy")
-
 
 def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None) -> RunResult:
     """Train (or resume) as the command line ``argv`` says (default: ``sys.argv[1:]``): :func:`run`
@@ -462,7 +466,6 @@ def main(argv: Sequence[str] | None = None, *, on_event: EventHook | None = None
 
 
 # ----- the command -------------------------------------------------------------------------------
-BACKENDS = ["sb3", "rllib"]
 
 
 def cli(argv: Sequence[str] | None = None, prog: str = "kkgym train") -> int:

@@ -525,7 +525,8 @@ class SweepArgs:
     seeds: int | None = None
     """make it a seed sweep of N seeds of the base hyperparameters (no search, no early stopping)"""
     hyperparams: str | None = None
-    """the zoo file whose entry the trials start from (default: the file's, or the algo's own)"""
+    """the zoo file whose entry the trials start from (default: the sweep file's hyperparams, else
+    the package's kkgym/training/hyperparams/{algo}.yml)"""
     total_timesteps: int | None = None
     """each trial's budget (default: the file's train.total_timesteps)"""
     name: str | None = None
