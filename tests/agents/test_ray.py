@@ -292,7 +292,7 @@ def test_two_trial_sweep_writes_a_yaml_train_reads_back(tmp_path: Path, local_ra
     assert (ckpts[-1] / "evaluation.json").is_file()
     assert "| trial |" in (tmp_path / "sweeps" / "s" / "summary.md").read_text()
     # the trials' runs were called as functions: their args.json record the equivalent command
-    trial_args = json.loads(next(Path(best["path"]).glob("train-*/args.json")).read_text())
+    trial_args = json.loads((ckpts[-1] / "args.json").read_text())
     assert trial_args["command"][:2] == ["kkgym", "train"] and "--no-compare" in trial_args["command"]
     with pytest.raises(runs.TrainError, match="exists"):
         _run(tmp_path, _sweep_file(tmp_path))
