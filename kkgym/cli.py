@@ -10,6 +10,9 @@ policies for the RL Zoo.
     kkgym card FallingTorus-v0 --algo sac
     kkgym cache [--clear]
     kkgym zoo-export rl-trained-agents                         # then: python -m rl_zoo3.enjoy -f ...
+    kkgym train --algo sac --total-timesteps 200000            # a training run (kkgym train --help)
+    kkgym sweep ppo-land-flat --num-samples 16                 # a Ray Tune sweep (the scale extra)
+    kkgym publish --out my-policies runs/<run>                 # a finished run as a shipped policy
 
 A policy (``--policy``) is ``pretrained`` (the shipped policy of ``--algo``, default ppo), a
 heuristic by name with optional arguments (``zero``, ``random``, ``pd``, ``pd:kp=5,kd=2``,
@@ -73,8 +76,8 @@ class EpisodeRecord:
 
     def summary(self, task: str) -> str:
         """One line: length, return, landing, regime, and the success of ``task`` (the env's
-        ``config.task`` value): ``info["is_success"]`` where the env gives it, else the land-flat
-        test for land_flat and the classifier naming the task's regime for the others."""
+        ``config.task`` value): ``info["is_success"]`` where the env gives it, else the classifier
+        naming the task's regime for a regime task and ``info["success"]`` for the others."""
         i = self.info
         parts = [f"seed {self.seed}: {self.steps} steps, return {self.episode_return:.2f}"]
         if i.get("landed"):
@@ -86,10 +89,11 @@ class EpisodeRecord:
             parts.append(f"regime {i['regime']}")
         if "is_success" in i:
             ok = bool(i["is_success"])
-        elif task == "land_flat":
-            ok = bool(i.get("success", False))
         else:
-            ok = i.get("regime") == task
+            from kkgym.envs.tasks import get_task
+
+            regime = get_task(task).regime
+            ok = i.get("regime") == regime if regime else bool(i.get("success", False))
         parts.append("success" if ok else "no success")
         return "; ".join(parts)
 
@@ -181,11 +185,12 @@ def cmd_list(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import kkgym
+    from kkgym.envs.tasks import task_for_env
 
     print("environment ids:")
     for env_id, (kwargs, steps) in kkgym.ENV_IDS.items():
         spec = gym.spec(env_id)
-        task = kwargs.get("task", "land_flat")
+        task = task_for_env(env_id).name
         print(f"  {env_id:26s} task {task:9s} control step {kwargs.get('control_dt', 0.025):g} s, "
               f"at most {steps} steps{' (vector entry point: native)' if spec.vector_entry_point else ''}")
     print("pretrained policies (kkgym watch ID --policy pretrained --algo ALGO):")
@@ -207,13 +212,13 @@ def cmd_list(args: argparse.Namespace) -> int:
 def heuristic_tasks() -> dict[str, list[str]]:
     """Each heuristic's name -> the tasks it is meant for (the tasks that list it; each task's
     heuristics are also the rows beside its trained policies in the README's tables)."""
-    from kkgym.control.evaluate import TASK_HEURISTICS
     from kkgym.control.heuristics import Heuristic
+    from kkgym.envs.tasks import Task
 
     out: dict[str, list[str]] = {h.value: [] for h in Heuristic}
-    for task, specs in TASK_HEURISTICS.items():
-        for spec in specs:
-            out.setdefault(spec.partition(":")[0], []).append(task)
+    for task in Task:
+        for spec in task.heuristics:
+            out.setdefault(spec.partition(":")[0], []).append(task.name)
     return out
 
 
@@ -299,6 +304,34 @@ def cmd_zoo_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(argv: Sequence[str]) -> int:
+    from kkgym.training.command import train
+
+    return train(argv, prog="kkgym train")
+
+
+def cmd_sweep(argv: Sequence[str]) -> int:
+    from kkgym.training.sweep import cli
+
+    return cli(argv, prog="kkgym sweep")
+
+
+def cmd_publish(argv: Sequence[str]) -> int:
+    from kkgym.training.publish import main
+
+    return main(argv, prog="kkgym publish")
+
+
+#: The training commands (kkgym.training; the train extra, and scale for Ray): their options are
+#: their trainers' dataclasses, parsed by their own parsers, so :func:`main` hands them the rest
+#: of the command line (their subparsers below only list them in ``kkgym --help``).
+TRAINING_COMMANDS = {
+    "train": (cmd_train, "train a policy (stable-baselines3, or --backend rllib), then table it"),
+    "sweep": (cmd_sweep, "a hyperparameter or seed sweep of training runs on Ray Tune"),
+    "publish": (cmd_publish, "a finished run as a policy with its manifest entry and model card"),
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="kkgym", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -355,6 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     z.add_argument("folder", help="the Zoo's log folder (-f of rl_zoo3.enjoy)")
     z.add_argument("--env", nargs="+", default=None, help="only these ids (default: all)")
     z.set_defaults(run=cmd_zoo_export)
+
+    for name, (_, text) in TRAINING_COMMANDS.items():
+        sub.add_parser(name, help=f"{text} (kkgym {name} --help)", add_help=False)
     return ap
 
 
@@ -364,6 +400,9 @@ EXIT_BROKEN_PIPE = 141
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    rest = list(sys.argv[1:] if argv is None else argv)
+    if rest and rest[0] in TRAINING_COMMANDS:
+        return TRAINING_COMMANDS[rest[0]][0](rest[1:])
     args = build_parser().parse_args(argv)
     try:
         code = int(args.run(args))

@@ -160,9 +160,11 @@ def test_list_names_each_heuristics_tasks(capsys: pytest.CaptureFixture[str]) ->
     from kkgym.control.heuristics import Heuristic
 
     assert set(rows) == {h.value for h in Heuristic}
-    for task, specs in E.TASK_HEURISTICS.items():
-        for spec in specs:
-            assert task in rows[spec.partition(":")[0]]
+    from kkgym.envs.tasks import Task
+
+    for task in Task:
+        for spec in task.heuristics:
+            assert task.name in rows[spec.partition(":")[0]]
     assert rows["pd"] == "land_flat" and rows["zigzag_tilt"] == "zigzag"
     assert all(t in rows["zero"] for t in ("land_flat", "zigzag", "helical", "chaotic"))
 

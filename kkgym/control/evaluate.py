@@ -44,7 +44,7 @@ import numpy as np
 from kkgym.control import heuristics as H
 from kkgym.control.env_ids import check_env_id, env_construction, make_gym_vector_env
 from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller, parse_algo
-from kkgym.envs.tasks import Task
+from kkgym.envs.tasks import task_for_env
 from kkgym.regimes import LyapunovResult, lyapunov_exponents, median_interval
 
 #: The controller spec of an RLlib policy (``rllib:RUN_OR_CHECKPOINT``, :mod:`kkgym.training.rllib`).
@@ -63,14 +63,6 @@ README_EPISODES = 200
 README_SEED = 10_000
 README_START = "<!-- eval-table:start -->"
 README_END = "<!-- eval-table:end -->"
-#: Heuristics shown beside the trained policies, per task (task name -> heuristic specs), as each
-#: task declares them (kkgym.envs.tasks). The regime tasks' open-loop programs are the ones
-#: docs/regimes.md's spot checks found to give each regime on the bare torus (1 % T_g at 0.5 Hz
-#: about axis 1: zigzag; 0.5 % T_g turning in the world frame at 0.1 Hz: helical; Lorenz-driven at
-#: 0.05 % T_g); actions are fractions of 1 % T_g. The closed-loop inducers (zigzag_tilt, swing,
-#: chaotic_tilt, chaotifying_tilt) steer the tilt in the world frame; chaotifying_tilt is the one
-#: whose chaos is the closed loop's (state feedback).
-TASK_HEURISTICS: dict[str, tuple[str, ...]] = {t.name: t.heuristics for t in Task}
 
 
 # ----- episodes ----------------------------------------------------------------------------------
@@ -234,9 +226,9 @@ def measure_lyapunov(controller: Any, env_id: str, episodes: int, seed: int = 0,
 
 
 def target_regime(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
-    """The regime a task asks for (``"zigzag"`` for FallingTorusZigzag-v0), None for land-flat."""
-    task = task_of(env_id, env_kwargs)
-    return None if task == "land_flat" else task
+    """The regime ``env_id``'s task asks for (``"zigzag"`` for FallingTorusZigzag-v0), None for a
+    task that is not classified (land-flat): the task's own answer (:attr:`TaskSpec.regime`)."""
+    return task_for_env(env_id, env_kwargs).regime
 
 
 def _opt_float(v: Any) -> float | None:
@@ -476,11 +468,10 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
         raise ValueError(f"controller {spec!r}: {err}") from None
 
 
-def task_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str:
-    """The task name (``land_flat``, ``zigzag``, ...) an env id is registered with."""
-    kw, _, _ = env_construction(env_id, env_kwargs)
-    t = kw.get("task", "land_flat")
-    return str(getattr(t, "value", t))
+def heuristics_for(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> tuple[str, ...]:
+    """The controller specs of the heuristics shown beside trained policies on ``env_id``'s task:
+    the task's own (:attr:`TaskSpec.heuristics`), ``("zero",)`` for a task that names none."""
+    return task_for_env(env_id, env_kwargs).heuristics or ("zero",)
 
 
 # ----- evaluation of a set of controllers ---------------------------------------------------------
@@ -625,9 +616,7 @@ def pretrained_tables(episodes: int = README_EPISODES, seed: int = README_SEED,
         except ValueError:
             parts.append(f"**{env_id}**: not registered in this kkgym; skipped.")
             continue
-        task = task_of(env_id)
-        ctrls: dict[str, Any] = {
-            s: make_controller(s, env_id, seed) for s in TASK_HEURISTICS.get(task, ("zero",))}
+        ctrls: dict[str, Any] = {s: make_controller(s, env_id, seed) for s in heuristics_for(env_id)}
         for entry in entries:
             ctrls[f"{entry['algo']} (pretrained)"] = SB3Controller.load(
                 entry["algo"], pretrained_path(entry))
@@ -818,7 +807,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             episodes = README_EPISODES if args.episodes is None else args.episodes
             return 0 if update_readme(args.readme, episodes, args.seed, verbose=True,
                                       lyapunov_episodes=args.lyapunov_episodes) else 1
-        specs = args.controllers or list(TASK_HEURISTICS.get(task_of(args.task), ("zero",)))
+        specs = args.controllers or list(heuristics_for(args.task, args.env_kwargs))
         episodes = 100 if args.episodes is None else args.episodes
         ev = evaluate_controllers(specs, args.task, episodes, args.seed, args.env_kwargs,
                                   verbose=True, lyapunov_episodes=args.lyapunov_episodes)

@@ -1,15 +1,21 @@
-"""Copy a finished training run into ``kkgym/pretrained`` and record it in ``manifest.json``.
+"""Copy a finished training run into a folder of policies and record it in its ``manifest.json``.
 
-    python -m kkgym.training.publish runs/FallingTorus-v0__ppo__0__20250101-120000
+    kkgym publish runs/FallingTorus-v0__ppo__0__20250101-120000          # into kkgym/pretrained
+    kkgym publish --out my-policies runs/FallingTorus-v0__ppo__0__20250101-120000
 
-With ``--best``, the run's best periodic-evaluation model (``best_model.zip``, kept by train.py by
-success rate) is published instead of the final one. ``--reevaluate`` evaluates every published
+(``python -m kkgym.training.publish`` is the same command.) The folder is ``--out``, by default the
+package's own ``kkgym/pretrained`` (what ``kkgym.pretrained.load`` and ``--policy pretrained``
+read) when it is writable: in a checkout, publishing a policy there is how it gets shipped; in a
+pip-installed package it adds the policy to that environment's kkgym (a reinstall drops it), and
+where the package is read-only (a system install) ``--out`` is required. With ``--best``, the run's
+best periodic-evaluation model (``best_model.zip``, kept by ``kkgym train`` by success rate) is
+published instead of the final one. ``--reevaluate`` evaluates every published
 policy again (after a change of the verdicts or of the dynamics) and rewrites its figures.
 
 A policy that ships already (same algorithm and env id) is replaced only with ``--force``: without
 it, the shipped and the new evaluation are shown side by side and nothing changes.
 
-The model goes to ``kkgym/pretrained/{algo}-{env}.zip`` (and its VecNormalize statistics to
+The model goes to ``OUT/{algo}-{env}.zip`` (and its VecNormalize statistics to
 ``{algo}-{env}.vecnormalize.pkl``), is evaluated on held-out seeded episodes (default 200 from seed
 10000: training resets start at seeds 0..n_envs-1), and its manifest entry holds the env id,
 algorithm, training steps and wall time, seed, hyperparameters and the evaluation figures.
@@ -20,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -35,14 +42,10 @@ from kkgym.control.evaluate import (
     evaluate_controllers,
     load_manifest,
     pretrained_path,
-    task_of,
 )
 from kkgym.control.models import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller
+from kkgym.envs.tasks import task_for_env
 
-#: Success rate each task's pretrained policy must reach (checked by tests/agents/test_pretrained.py
-#: on a small seeded set, with some slack).
-#: The regime tasks' target is issue #6's: the task's regime in >= 90 % of the episodes.
-TARGETS = {"land_flat": 0.95, "zigzag": 0.90, "helical": 0.90, "chaotic": 0.90}
 EVAL_EPISODES = README_EPISODES
 EVAL_SEED = README_SEED
 
@@ -82,7 +85,8 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
             dest: Path = PRETRAINED_DIR, best: bool = False, force: bool = False,
             report: Any = None) -> dict[str, Any]:
     """Publish the run's final model, or with ``best`` the best model of its periodic evaluations
-    (``best_model.zip``, by success rate; see train.py), with its VecNormalize statistics.
+    (``best_model.zip``, by success rate; see kkgym.training.sb3_trainer), with its VecNormalize
+    statistics.
 
     The candidate is evaluated from the run folder first. When ``dest`` already ships a policy of
     the same name, the two evaluations are compared (printed to ``report``, a file, default
@@ -120,19 +124,19 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
     ctrl = SB3Controller.load(algo, model_file, vecnormalize=vn_file if vn else False)
     env_kwargs = args["resolved"].get("env_kwargs") or {}
     entry = {
-        "name": name, "env_id": env_id, "task": task_of(env_id), "algo": algo,
+        "name": name, "env_id": env_id, "task": task_for_env(env_id).name, "algo": algo,
         "model": f"{name}.zip", "vecnormalize": vn,
         "training_steps": steps,
         "wall_time_s": round(wall, 1),
         "seed": args["args"]["seed"], "n_envs": args["resolved"]["n_envs"],
         "hyperparams": args["hyperparams"], "env_kwargs": args["resolved"].get("env_kwargs"),
         "versions": args.get("versions"), "run": d.name,
-        "target_success": TARGETS.get(task_of(env_id)),
+        "target_success": task_for_env(env_id).target_success,
         **_evaluation(ctrl, name, env_id, episodes, seed, env_kwargs),
     }
     if selected is not None:  # the best periodic evaluation's model, not the last one
         entry["selected"] = selected
-    if args["args"].get("init_from"):  # started from another policy (train.py --init-from)
+    if args["args"].get("init_from"):  # started from another policy (kkgym train --init-from)
         entry["init_from"] = args["args"]["init_from"]
     manifest_path = dest / "manifest.json"
     manifest = read_json(manifest_path, "manifest") if manifest_path.is_file() else {
@@ -151,7 +155,7 @@ def publish(run_dir: str | Path, episodes: int = EVAL_EPISODES, seed: int = EVAL
         (dest / f"{name}.vecnormalize.pkl").unlink(missing_ok=True)
     manifest["policies"] = [p for p in manifest["policies"] if p["name"] != name] + [entry]
     manifest["policies"].sort(key=lambda p: (p["env_id"], p["algo"]))
-    manifest["note"] = ("Generated by `python -m kkgym.training.publish RUN_DIR`; eval: held-out episodes, "
+    manifest["note"] = ("Generated by `kkgym publish RUN_DIR`; eval: held-out episodes, "
                         "reset seeds seed..seed+episodes-1.")
     manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     kkgym.pretrained.write_cards(dest)
@@ -164,7 +168,7 @@ def _evaluation(ctrl: Any, name: str, env_id: str, episodes: int, seed: int,
     and ``meets_target`` of a policy."""
     ev = evaluate_controllers({name: ctrl}, env_id, episodes, seed, env_kwargs)
     s = ev.summaries[0]
-    target = TARGETS.get(task_of(env_id))
+    target = task_for_env(env_id).target_success
     figures = {k: v for k, v in asdict(s).items() if k not in ("controller", "task")}
     return {"eval": _jsonable(figures),
             "meets_target": None if target is None else bool(s.success_rate >= target)}
@@ -178,20 +182,32 @@ def reevaluate(episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
     manifest = load_manifest(manifest_path)
     for entry in manifest["policies"]:
         ctrl = SB3Controller.load(entry["algo"], pretrained_path(entry, dest))
-        entry["target_success"] = TARGETS.get(task_of(entry["env_id"]))
+        entry["target_success"] = task_for_env(entry["env_id"]).target_success
         entry.update(_evaluation(ctrl, entry["name"], entry["env_id"], episodes, seed,
                                  entry.get("env_kwargs") or {}))
     manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     return list(manifest["policies"])
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m kkgym.training.publish", description=__doc__.split("\n\n")[0])
+def default_out(folder: Path = PRETRAINED_DIR) -> Path:
+    """The package's policies folder, when this process may write it (ValueError asking for
+    ``--out`` otherwise)."""
+    writable = os.access(folder, os.W_OK) and all(
+        os.access(p, os.W_OK) for p in (folder / "manifest.json",) if p.exists())
+    if not writable:
+        raise ValueError(f"the package's policies folder {folder} is not writable: give the folder "
+                         f"to publish into with --out DIR")
+    return folder
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "python -m kkgym.training.publish") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", nargs="*", help="finished run folders")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
-    p.add_argument("--dest", type=Path, default=PRETRAINED_DIR,
-                   help="the folder of shipped policies (default: the checkout's kkgym/pretrained)")
+    p.add_argument("--out", "--dest", dest="dest", type=Path, default=None, metavar="DIR",
+                   help=f"the folder of policies to publish into (default: the package's own, "
+                        f"{PRETRAINED_DIR}, when it is writable)")
     p.add_argument("--force", action="store_true",
                    help="replace a shipped policy of the same name (otherwise refused, after "
                         "showing the shipped and the new evaluation side by side)")
@@ -204,6 +220,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not a.run_dir and not a.reevaluate:
         p.error("give run folders to publish, or --reevaluate")
     try:
+        if a.dest is None:
+            a.dest = default_out()
         if a.reevaluate:
             for e in reevaluate(a.episodes, a.seed, a.dest):
                 ev = e["eval"]
@@ -219,7 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{100 * ev['success_rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] on "
                   f"{ev['episodes']} episodes")
     except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
     return 0
 

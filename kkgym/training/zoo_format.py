@@ -196,14 +196,32 @@ def make_action_noise(spec: tuple[str, float], n_actions: int = 3) -> Any:
     raise ValueError(f"noise_type must be 'normal' or 'ornstein-uhlenbeck', got {kind!r}")
 
 
+def entry_key(data: Any, env_id: str) -> str | None:
+    """The key of ``env_id``'s entry in a hyperparameter file's mapping ``data``: the id itself,
+    else its task's (:attr:`TaskSpec.hyperparams_key`, so a user's own id of a built-in task trains
+    with that task's entry); None when the file has neither."""
+    if not isinstance(data, dict):
+        return None
+    if env_id in data:
+        return env_id
+    from kkgym.envs.tasks import task_for_env
+
+    try:
+        key = task_for_env(env_id).hyperparams_key
+    except ValueError:
+        return None
+    return key if key in data else None
+
+
 def load_hyperparams(path: str | Path, env_id: str, algo: Algo) -> Hyperparams:
-    """The entry for ``env_id`` in a zoo-format YAML file."""
+    """The entry for ``env_id`` in a zoo-format YAML file (:func:`entry_key`)."""
     p = Path(path)
     data = read_yaml(p, "hyperparameter file")
-    if not isinstance(data, dict) or env_id not in data:
+    key = entry_key(data, env_id)
+    if key is None:
         keys = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"hyperparameter file {p} has no entry for {env_id!r} (entries: {keys})")
-    return parse_hyperparams(data[env_id], algo, source=f"{p}[{env_id}]")
+    return parse_hyperparams(data[key], algo, source=f"{p}[{key}]")
 
 
 def default_hyperparams_file(algo: Algo) -> Path:

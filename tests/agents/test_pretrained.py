@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 
 from kkgym.control import evaluate as E
 from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller
-from kkgym.training.publish import TARGETS
+from kkgym.envs.tasks import get_task
 
 MANIFEST = E.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
 #: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
@@ -31,8 +31,8 @@ def test_published_regime_policies_record_whether_they_meet_the_target() -> None
     assert {p["task"] for p in regime} >= {"helical", "zigzag", "chaotic"}
     for p in MANIFEST:
         ev = p["eval"]
-        assert ev["episodes"] == 200 and p["target_success"] == TARGETS[p["task"]], p["name"]
-        assert p["meets_target"] == (ev["success_rate"] >= TARGETS[p["task"]]), p["name"]
+        assert ev["episodes"] == 200 and p["target_success"] == get_task(p["task"]).target_success, p["name"]
+        assert p["meets_target"] == (ev["success_rate"] >= get_task(p["task"]).target_success), p["name"]
     for p in regime:
         assert p["eval"]["lyapunov_episodes"] == 200, p["name"]
         if p["env_id"] in gym.registry:

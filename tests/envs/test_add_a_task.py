@@ -50,9 +50,9 @@ def test_the_task_is_registered_everywhere_it_is_derived(steady: Any) -> None:
     assert gym.spec(ID).kwargs == {"task": "steady", "release_height": 0.5}
     assert gym.spec(ID).max_episode_steps == 800 and ID in kkgym.ENV_IDS
     assert dict(RewardWeights.for_task("steady")) == {"wobble": 1.0, "effort": 0.05, "quick": 5.0}
-    from kkgym.control.evaluate import TASK_HEURISTICS  # derived when the module is imported
+    from kkgym.control.evaluate import heuristics_for  # the task's own, asked of the task
 
-    assert "land_flat" in TASK_HEURISTICS
+    assert heuristics_for(ID) == (task.heuristics or ("zero",))
     assert kkgym.envs.tasks.register_task(task) is task  # the same spec again: nothing to do
     with pytest.raises(ValueError, match="named 'steady' is registered already"):
         kkgym.envs.tasks.register_task(dataclasses.replace(task, env_id="FallingTorusOther-v0"))
