@@ -40,7 +40,7 @@ from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.rewards import RewardWeights
 from kkgym.envs.threads import _AutoParallel
 from kkgym.physics import kernel as K
-from kkgym.physics.params import MemoryMode, Model, TorusParams
+from kkgym.physics.params import MemoryMode, TorusParams
 
 #: Keys ``reset(options=...)`` accepts, with their units.
 RESET_OPTIONS = {
@@ -105,7 +105,7 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
 
 def torus_kind(params: TorusParams) -> str:
     """The kind of kernel integrator a torus needs (a key of kkgym.physics.kernel.INTEGRATORS)."""
-    return K.kind_of(params.model is Model.KIRCHHOFF, params.memory is MemoryMode.ELAPSED)
+    return K.kind_of(params.model.value, params.memory is MemoryMode.ELAPSED)
 
 
 def numba_threads() -> int:

@@ -31,6 +31,7 @@ from kkgym.envs.tasks.base import Motion
 from kkgym.envs.tasks.dispatch import task_reward, task_start, task_success
 from kkgym.physics import kernel as K
 from kkgym.physics.kernel import B
+from kkgym.physics.kernel.common import _clearance
 from kkgym.physics.state import N_STATE, S, rotation
 
 
@@ -254,7 +255,7 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     y = (v1, v2, v3, w1, w2, w3, q[0], q[1], q[2], q[3], 0.0, 0.0, height)
     # The kernel's own contact test, so a start accepted here is one the first step does not
     # "land" at once.
-    c = K._clearance(y, st.packed[k])
+    c = _clearance(y, st.packed[k])
     if not c > 0.0:
         return False
     b = s.b

@@ -10,6 +10,7 @@ import pytest
 
 from kkgym.physics import kernel as K
 from kkgym.physics import simulate
+from kkgym.physics.kernel import blocks, dispatch
 from kkgym.physics.params import MemoryMode, TorusParams
 from kkgym.physics.state import N_STATE, make_state, quat_from_tilt
 
@@ -81,12 +82,12 @@ def test_ordinary_lanes_stay_on_the_block_path() -> None:
     b[:, 12] = 1.0  # high above the bottom
     b[:, 0] = 0.0
     ref = b.copy()
-    ws = np.zeros(K._WROWS * K.LANES)
+    ws = np.zeros(blocks._WROWS * K.LANES)
     rows = np.arange(8, dtype=np.int64)
-    K._advance_block(b, rows, 0, 8, 1.0 / 120, 6, True, ws)
-    fail = ws[K._WFAIL * K.LANES:(K._WFAIL + 1) * K.LANES]
+    dispatch._advance_block(b, rows, 0, 8, 1.0 / 120, 6, True, ws)
+    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
     assert np.all(fail == 6)
-    k = ws[K._WK * K.LANES:(K._WK + 1) * K.LANES]
+    k = ws[blocks._WK * K.LANES:(blocks._WK + 1) * K.LANES]
     assert k.max() >= 1
     K.advance_scalar(ref, 1.0 / 120, 6, True)
     np.testing.assert_array_equal(b, ref)
@@ -100,9 +101,9 @@ def test_a_lane_that_leaves_the_block_path_is_finished_on_the_scalar_path() -> N
     b = simulate.make_buffer(p, np.tile(y, (8, 1)))
     b[0, K.B_U + 2] = 4.6e-3  # spins row 0 up by ~480 rad/s^2: 4 rad/s per substep
     ref = b.copy()
-    ws = np.zeros(K._WROWS * K.LANES)
-    K._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
-    fail = ws[K._WFAIL * K.LANES:(K._WFAIL + 1) * K.LANES]
+    ws = np.zeros(blocks._WROWS * K.LANES)
+    dispatch._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
+    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
     assert 0 < fail[0] < 8  # row 0 left the path after at least one substep
     assert np.all(fail[1:] == 8)
     K.advance_scalar(ref, 1.0 / 120, 8, True)
@@ -123,9 +124,9 @@ def test_lanes_in_contact_range_stay_on_the_block_path_until_they_touch() -> Non
     b = simulate.make_buffer(p, np.array(rows))
     assert np.all(b[:, 12] < p.R + p.r)
     ref = b.copy()
-    ws = np.zeros(K._WROWS * K.LANES)
-    K._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
-    fail = ws[K._WFAIL * K.LANES:(K._WFAIL + 1) * K.LANES]
+    ws = np.zeros(blocks._WROWS * K.LANES)
+    dispatch._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
+    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
     assert 0 < fail[0] < 8 and b[0, K.B_STATUS] == K.LANDED
     assert np.all(fail[1:] == 8) and np.all(b[1:, K.B_STATUS] == K.FLYING)
     K.advance_scalar(ref, 1.0 / 120, 8, True)

@@ -238,15 +238,20 @@ def test_concurrent_saves_keep_every_entry_with_its_own_data(tmp_path: Path) -> 
         assert f.load(("key", k)) == ("value", k)
 
 
-def test_stamp_changes_with_any_source_file(tmp_path: Path) -> None:
-    """One stamp for all of kkgym's sources: a change to kernel.py alone gives core.py's inlining
-    functions new entries too (numba stamps each file by itself)."""
+@pytest.mark.parametrize("changed", ["physics/kernel/models/paper.py",
+                                     "physics/kernel/models/kirchhoff.py",
+                                     "physics/kernel/common.py", "envs/row.py"])
+def test_stamp_changes_with_any_source_file(tmp_path: Path, changed: str) -> None:
+    """One stamp for all of kkgym's sources: a change to one file alone gives every function that
+    inlines its code new entries too (numba stamps each file by itself): a model module's right-hand
+    side is inlined into the row and block integrators (kernel/rows.py, kernel/blocks.py) and,
+    through them, into the envs' compiled steps (kkgym/envs/batch.py)."""
     from kkgym import _jit
 
     site = tmp_path / "kkgym"
     shutil.copytree(ROOT / "kkgym", site, ignore=shutil.ignore_patterns("__pycache__"))
     before = _jit.source_stamp(site)
-    with open(site / "physics" / "kernel.py", "a") as fh:
+    with open(site / changed, "a") as fh:
         fh.write("\n# changed\n")
     assert _jit.source_stamp(site) != before
     assert _jit.source_stamp(ROOT / "kkgym") == _jit.source_stamp()
