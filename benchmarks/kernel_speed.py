@@ -35,8 +35,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from kkgym.physics import kernel as K
-from kkgym.physics import simulate
+from kkgym.physics import kernel, simulate
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import make_state, quat_from_tilt
 
@@ -74,14 +73,14 @@ def batch_throughput(n: int, nsub: int, parallel: bool,
     y = states(n)
     b = simulate.make_buffer(params, y)
     fresh = b.copy()
-    adv = K.advance_parallel if parallel else K.advance
+    adv = kernel.advance_parallel if parallel else kernel.advance
     adv(b, H, 2, False)  # warm-up (compilation is cached, this loads it)
 
     def reset() -> None:
         b[:] = fresh
 
     times = repeat(lambda: adv(b, H, nsub, False), reset)
-    assert np.all(b[:, K.B_STATUS] == K.FLYING)
+    assert np.all(b[:, kernel.B_STATUS] == kernel.FLYING)
     cores = numba.get_num_threads() if parallel else 1
     rates = [n * nsub / t for t in times]
     best, med = max(rates), statistics.median(rates)
@@ -96,7 +95,7 @@ def single_step(nsub: int, calls: int, fast: bool,
     params = TorusParams() if params is None else params
     b = simulate.make_buffer(params, states(1))
     fresh = b.copy()
-    adv = K.fast_advance() if fast else K.advance
+    adv = kernel.fast_advance() if fast else kernel.advance
     h, land = float(H), True
     adv(b, h, nsub, land)
 
@@ -108,7 +107,7 @@ def single_step(nsub: int, calls: int, fast: bool,
         b[:] = fresh
 
     times = repeat(run, reset)
-    assert b[0, K.B_STATUS] == K.FLYING
+    assert b[0, kernel.B_STATUS] == kernel.FLYING
     per_call = [t / calls * 1e6 for t in times]
     return {"substeps": nsub, "entry": "fast_advance" if fast else "advance", "calls": calls,
             "us_per_step_best": min(per_call), "us_per_step_median": statistics.median(per_call),
@@ -126,10 +125,10 @@ def numpy_rk4_baseline(nsteps: int) -> dict[str, Any]:
         y = y0.copy()
         t = 0.0
         for _ in range(nsteps):
-            k1 = K.rhs_py(t, y, p, u)
-            k2 = K.rhs_py(t + H / 2, y + H / 2 * k1, p, u)
-            k3 = K.rhs_py(t + H / 2, y + H / 2 * k2, p, u)
-            k4 = K.rhs_py(t + H, y + H * k3, p, u)
+            k1 = kernel.rhs_py(t, y, p, u)
+            k2 = kernel.rhs_py(t + H / 2, y + H / 2 * k1, p, u)
+            k3 = kernel.rhs_py(t + H / 2, y + H / 2 * k2, p, u)
+            k4 = kernel.rhs_py(t + H, y + H * k3, p, u)
             y = y + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             y[6:10] /= np.linalg.norm(y[6:10])
             t += H

@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import TorusParams
 from kkgym.physics.simulate import make_buffer
 from kkgym.physics.state import make_state, quat_from_tilt, rotation_matrix
@@ -69,9 +69,9 @@ def falls(params: list[TorusParams], duration: float, release: str) -> np.ndarra
     b = make_buffer(params, np.tile(y0, (len(params), 1)))
     out = [b[:, :13].copy()]
     for _ in range(round(duration / DT)):
-        K.advance(b, DT / SUBSTEPS, SUBSTEPS, False)
+        kernel.advance(b, DT / SUBSTEPS, SUBSTEPS, False)
         out.append(b[:, :13].copy())
-    if np.any(b[:, K.B_STATUS] != K.FLYING):
+    if np.any(b[:, kernel.B_STATUS] != kernel.FLYING):
         raise RuntimeError("a fall ended early (numerical error)")
     return np.array(out)
 

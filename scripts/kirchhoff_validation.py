@@ -20,8 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
-from kkgym.physics import simulate
+from kkgym.physics import kernel, simulate
 from kkgym.physics.params import P, TorusParams, preset
 from kkgym.physics.state import make_state, quat_from_axis_angle, quat_from_tilt, rotation_matrix, tilt_of
 
@@ -43,8 +42,8 @@ def ideal_packed() -> np.ndarray:
 
 def run(y0: np.ndarray, h: float, duration: float) -> np.ndarray:
     b = simulate.make_buffer(IDEAL, y0)
-    b[0, K.B_P:] = ideal_packed()
-    K.advance(b, h, round(duration / h), False)
+    b[0, kernel.B_P:] = ideal_packed()
+    kernel.advance(b, h, round(duration / h), False)
     return b[0, :13].copy()
 
 
@@ -87,12 +86,12 @@ def munk() -> None:
         q = quat_from_axis_angle((0.0, 1.0, 0.0), 0.5 * math.pi - theta0)
         pb = rotation_matrix(q).T @ np.array([m3 * speed, 0.0, 0.0])
         b = simulate.make_buffer(IDEAL, make_state(velocity=pb / np.array([m1, m1, m3]), quat=q))
-        b[0, K.B_P:] = ideal_packed()
+        b[0, kernel.B_P:] = ideal_packed()
         ts, th = [0.0], [theta0]
         for _ in range(round(1.6 * period / 2e-3)):
-            K.advance(b, 2e-4, 10, False)
+            kernel.advance(b, 2e-4, 10, False)
             e3 = rotation_matrix(b[0, 6:10])[:, 2]
-            ts.append(float(b[0, K.B_T]))
+            ts.append(float(b[0, kernel.B_T]))
             th.append(math.atan2(e3[2], e3[0]))
         t, x = np.array(ts), np.array(th)
         s = np.flatnonzero(np.sign(x[1:]) != np.sign(x[:-1]))
@@ -120,11 +119,11 @@ def landing(n: int) -> None:
                                                                   circulation="disk"))):
             b = simulate.make_buffer(p, y0)
             for _ in range(4000):
-                K.advance(b, 0.025 / 3, 3, True)
-                if not (b[:, K.B_STATUS] == K.FLYING).any():
+                kernel.advance(b, 0.025 / 3, 3, True)
+                if not (b[:, kernel.B_STATUS] == kernel.FLYING).any():
                     break
             tl = np.degrees(np.asarray(tilt_of(b[:, 6:10])))
-            landed = b[:, K.B_STATUS] == K.LANDED
+            landed = b[:, kernel.B_STATUS] == kernel.LANDED
             row.append(f"{label}: {np.mean(landed & (tl <= 5)):.0%} within 5 deg, "
                        f"{np.mean(landed & (tl <= 10)):.0%} within 10 deg")
         print(f"  {name:15s} " + "; ".join(row))

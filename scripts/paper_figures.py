@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import InertiaModel, P, TorusParams
 from kkgym.physics.state import N_STATE, make_state
 
@@ -74,14 +74,14 @@ def exact_omega1(t: Array, params: TorusParams, omega0: Array, c1: float) -> Arr
 def kernel_omega1(params: TorusParams, omega0: Array, c1: float, t_end: float,
                   every: int = 10) -> tuple[Array, Array]:
     """The kernel's Omega1 every ``every`` substeps of H (rad/s), c1 set in the packed row."""
-    b = K.new_buffer(1)
+    b = kernel.new_buffer(1)
     b[0, :N_STATE] = make_state(omega=omega0, position=(0.0, 0.0, 1e7))
-    b[0, K.B_P:] = params.pack()
-    b[0, K.B_P + P.C1] = c1
+    b[0, kernel.B_P:] = params.pack()
+    b[0, kernel.B_P + P.C1] = c1
     ts, w = [0.0], [omega0[0]]
     for _ in range(round(t_end / (H * every))):
-        K.advance(b, H, every, False)
-        ts.append(float(b[0, K.B_T]))
+        kernel.advance(b, H, every, False)
+        ts.append(float(b[0, kernel.B_T]))
         w.append(float(b[0, 3]))
     return np.array(ts), np.array(w)
 

@@ -75,7 +75,7 @@ def kernel_inputs() -> dict[str, np.ndarray]:
 
 def record_kernel(inputs: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """The kernel runs of every case from ``inputs`` (default: :func:`kernel_inputs`)."""
-    from kkgym.physics import kernel as K
+    from kkgym.physics import kernel
     from kkgym.physics.params import TorusParams
     from kkgym.physics.simulate import make_buffer
 
@@ -85,22 +85,22 @@ def record_kernel(inputs: dict[str, np.ndarray] | None = None) -> dict[str, np.n
         p = TorusParams(**kw)
         y0 = inputs[f"input/{name}/y0"]
         torque = inputs[f"input/{name}/torque"]
-        for path, fn in (("serial", K.advance), ("parallel", K.advance_parallel),
-                         ("scalar", K.advance_scalar)):
+        for path, fn in (("serial", kernel.advance), ("parallel", kernel.advance_parallel),
+                         ("scalar", kernel.advance_scalar)):
             b = make_buffer(p, y0, torque=torque)
             frames = []
             for call in range(1, N_CALLS + 1):
                 fn(b, H, SUBSTEPS, True)
                 if call in KEEP:
-                    frames.append(b[:, : K.B_P].copy())
+                    frames.append(b[:, : kernel.B_P].copy())
             out[f"kernel/{name}/{path}"] = np.array(frames)
         # One state alone (the single env's path).
         b1 = make_buffer(p, y0[1:2], torque=torque[1])
         frames = []
         for call in range(1, N_CALLS + 1):
-            K.advance(b1, H, SUBSTEPS, True)
+            kernel.advance(b1, H, SUBSTEPS, True)
             if call in KEEP:
-                frames.append(b1[:, : K.B_P].copy())
+                frames.append(b1[:, : kernel.B_P].copy())
         out[f"kernel/{name}/single"] = np.array(frames)
     return out
 

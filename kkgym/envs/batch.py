@@ -23,8 +23,8 @@ from kkgym.envs.draws import next_double
 from kkgym.envs.layout import N_DRAWS, Flag
 from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.row import outcome, start_row, step_rows
-from kkgym.physics import kernel as K
-from kkgym.physics.kernel import B
+from kkgym.physics import kernel
+from kkgym.physics.kernel import Column
 
 
 @jit_rows
@@ -67,7 +67,7 @@ def step_scalar(task: Any, it: Any, s: Batch, st: Starts, out: Outcome,
     m = 0
     for i in range(b.shape[0]):
         rows[m] = i
-        m += b[i, B.STATUS] == K.FLYING
+        m += b[i, Column.STATUS] == kernel.FLYING
     if m > 0:
         step_rows(task, rows, 0, m, s, actions, it, s.ws[0], out)
     j = 0
@@ -142,17 +142,17 @@ def vector_step(task: Any, it: Any, s: Batch, st: Starts, out: Outcome,
         restart[i] = False
     for k in range(m):
         restart[rows[k]] = True
-        b[rows[k], B.STATUS] = K.LANDED  # not FLYING: left alone by the step
-    fly = K.flying_rows(b)
+        b[rows[k], Column.STATUS] = kernel.LANDED  # not FLYING: left alone by the step
+    fly = kernel.flying_rows(b)
     nf = fly.shape[0]
-    nblk = (nf + K.LANES - 1) // K.LANES
+    nblk = (nf + kernel.LANES - 1) // kernel.LANES
     if par:
         for c in nb.prange(nblk):
-            _step_block(task, it, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s,
+            _step_block(task, it, fly, c * kernel.LANES, min(kernel.LANES, nf - c * kernel.LANES), s,
                         actions, s.ws[c], out)
     else:
         for c in range(nblk):
-            _step_block(task, it, fly, c * K.LANES, min(K.LANES, nf - c * K.LANES), s,
+            _step_block(task, it, fly, c * kernel.LANES, min(kernel.LANES, nf - c * kernel.LANES), s,
                         actions, s.ws[0], out)
     j = 0
     for i in range(n):  # the rows not stepped count the step too (restarts are then set to 0)

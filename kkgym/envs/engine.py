@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kkgym.envs import batch as C
+from kkgym.envs import batch
 from kkgym.envs.config import V0_BOUND, V_SCALE, W_SCALE, EnvConfig, real_in
 from kkgym.envs.draws import compiled_state
 from kkgym.envs.integrators import Integrator, compile_ahead
@@ -39,7 +39,7 @@ from kkgym.envs.layout import (
 from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.rewards import RewardWeights
 from kkgym.envs.threads import _AutoParallel
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import MemoryMode, TorusParams
 
 #: Keys ``reset(options=...)`` accepts, with their units.
@@ -105,7 +105,7 @@ def _vec3(name: str, value: Any, bound: float, why: str) -> tuple[float, float, 
 
 def torus_kind(params: TorusParams) -> str:
     """The kind of kernel integrator a torus needs (a key of kkgym.physics.kernel.INTEGRATORS)."""
-    return K.kind_of(params.model.value, params.memory is MemoryMode.ELAPSED)
+    return kernel.kind_of(params.model.value, params.memory is MemoryMode.ELAPSED)
 
 
 def numba_threads() -> int:
@@ -144,7 +144,7 @@ class Engine:
         self._nominal_bound = config.torque_bound_for(config.nominal)
         self._randomized = config.randomized
         self.batch = Batch(
-            b=K.new_buffer(n),
+            b=kernel.new_buffer(n),
             cfg=np.tile(config_vector(config, max_steps), (n, 1)),
             rng=np.zeros((n, N_RNG), dtype=np.uint64),
             ou=np.zeros((n, 3)),
@@ -154,7 +154,7 @@ class Engine:
             diag=np.zeros((n, N_DIAG)),
             steps=np.zeros(n, dtype=np.int64),
             weights=self.weights.step_vector(),
-            ws=K.new_workspace((n + K.LANES - 1) // K.LANES),
+            ws=kernel.new_workspace((n + kernel.LANES - 1) // kernel.LANES),
         )
         self.starts = Starts(
             rows=np.zeros(n, dtype=np.int64),
@@ -193,16 +193,16 @@ class Engine:
         # a row gets a torus of another kind, then the kind serving both (for good: the general
         # integrators give the same numbers, and switching back would only save their compile).
         self.kind = torus_kind(self.config.nominal)
-        self._steps: dict[str, tuple[C.Bound, C.Bound, Integrator, Integrator]] = {}
+        self._steps: dict[str, tuple[batch.Bound, batch.Bound, Integrator, Integrator]] = {}
         self._use_kind(self.kind)
-        self._start_rows = C.Bound(C.start_rows)
-        self._outcomes = C.Bound(C.outcomes)
-        self._finite = C.Bound(C.actions_finite)
+        self._start_rows = batch.Bound(batch.start_rows)
+        self._outcomes = batch.Bound(batch.outcomes)
+        self._finite = batch.Bound(batch.actions_finite)
 
     def _use_kind(self, kind: str) -> None:
         """Step with the integrators of ``kind`` (compiled at the first step that needs them)."""
         if kind not in self._steps:
-            self._steps[kind] = (C.Bound(C.step_scalar), C.Bound(C.vector_step),
+            self._steps[kind] = (batch.Bound(batch.step_scalar), batch.Bound(batch.vector_step),
                                  Integrator(kind, False), Integrator(kind, True))
         self.kind = kind
         self._step_scalar, self._vector_step, self._scalar_it, self._vector_it = self._steps[kind]
@@ -216,7 +216,7 @@ class Engine:
     def _note_torus(self, params: TorusParams) -> None:
         """A row now holds ``params``: widen the integrators' kind if it is of another kind."""
         if params is not self.config.nominal:
-            kind = K.union_kind(self.kind, torus_kind(params))
+            kind = kernel.union_kind(self.kind, torus_kind(params))
             if kind != self.kind:
                 self._use_kind(kind)
 
@@ -446,11 +446,11 @@ class Engine:
     # ----- accessors ----------------------------------------------------------------------------
     @property
     def status(self) -> NDArray[np.float64]:
-        return self.buf[:, K.B_STATUS]
+        return self.buf[:, kernel.B_STATUS]
 
     @property
     def time(self) -> NDArray[np.float64]:
-        return self.buf[:, K.B_T]
+        return self.buf[:, kernel.B_T]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -465,7 +465,7 @@ class Engine:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         # A copy gets new scratch, on a cache line (pickle does not keep an array's alignment).
-        self.batch = self.batch._replace(ws=K.new_workspace(self.batch.ws.shape[0]))
+        self.batch = self.batch._replace(ws=kernel.new_workspace(self.batch.ws.shape[0]))
 
 
 def raise_nonfinite(actions: Any) -> None:

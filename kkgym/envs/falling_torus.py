@@ -11,13 +11,13 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from kkgym.envs import row as R
+from kkgym.envs import row
 from kkgym.envs.config import V_SCALE, W_SCALE, EnvConfig, Range
 from kkgym.envs.engine import RESET_OPTIONS, Engine, check_actions
 from kkgym.envs.layout import N_FLAGS, N_OBS, STEP_INFO_KEYS, Cfg, Diag, Flag, Info
 from kkgym.envs.records import Outcome
 from kkgym.envs.tasks import EpisodeEnd, TaskSpec
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import N_STATE, S
 
@@ -317,7 +317,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
             y[6:10] /= qn
         e = self._engine
         p = self.torus
-        t = e.buf[0, K.B_T].item()
+        t = e.buf[0, kernel.B_T].item()
         # The envelope the observation bounds are built from (EnvConfig.reachable): a state
         # within it at time t stays within the bounds for the rest of the episode.
         v_max, w12_max, w3_max = self.config.reachable(t, p)
@@ -336,15 +336,15 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
         if y[12] > z_max * (1.0 + 1e-9):
             raise ValueError(f"state: height {y[12]!r} m exceeds the observation bound {z_max!r} m "
                              f"at t = {t!r} s")
-        c = float(K.clearance(y, e.buf[0, K.B_P:]))
+        c = float(kernel.clearance(y, e.buf[0, kernel.B_P:]))
         if not c > 0.0:
             raise ValueError(f"state puts the lowest point of the torus at {c!r} m, at or below the "
                              f"bottom; valid: clearance > 0")
         e.buf[0, :N_STATE] = y
         quiet = e.cfg[0:1].copy()
         quiet[0, Cfg.NOISE] = 0.0  # no draw: the random streams stay where they were
-        R.observe(0, e.buf, quiet, e.rng, e.obs)
-        e.diag[0, Diag.TILT] = R.motion(0, e.buf, 0.0).tilt
+        row.observe(0, e.buf, quiet, e.rng, e.obs)
+        e.diag[0, Diag.TILT] = row.motion(0, e.buf, 0.0).tilt
         e.diag[0, Diag.CLEARANCE] = c
         e.diag[0, Diag.SPEED] = speed
         if self._path:
@@ -383,7 +383,7 @@ class FallingTorusEnv(gym.Env[ObsType, ActType]):
             self._renderer = TorusRenderer(human=self.render_mode == "human")
         frame = self._renderer.draw(
             self.path if self._path else self.state[None], self.torus, self.config.release_height,
-            self._engine.buf[0, K.B_T].item(),
+            self._engine.buf[0, kernel.B_T].item(),
         )
         return frame if self.render_mode == "rgb_array" else None
 

@@ -21,7 +21,7 @@ from numba.extending import overload
 
 from kkgym import _jit
 from kkgym._jit import register_marker
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 
 #: The argument types every integrator is compiled for (b, rows, start, cnt, h, nsub, land, ws: as
 #: :func:`kkgym.physics.kernel.advance_chunk`'s), on either path: :func:`compile_ahead` compiles
@@ -38,8 +38,8 @@ class Integrator:
     __slots__ = ("kind", "vector")
 
     def __init__(self, kind: str, vector: bool) -> None:
-        if kind not in K.INTEGRATORS:
-            raise ValueError(f"kind must be one of {sorted(K.INTEGRATORS)}, got {kind!r}")
+        if kind not in kernel.INTEGRATORS:
+            raise ValueError(f"kind must be one of {sorted(kernel.INTEGRATORS)}, got {kind!r}")
         self.kind = kind
         self.vector = bool(vector)
 
@@ -71,7 +71,7 @@ register_marker(Integrator, IntegratorType, lambda val: IntegratorType(val.kind,
 
 def function(it: Integrator) -> Any:
     """The kernel's compiled function that is ``it``."""
-    return K.INTEGRATORS[it.kind][1 if it.vector else 0]
+    return kernel.INTEGRATORS[it.kind][1 if it.vector else 0]
 
 
 def compile_ahead(it: Integrator) -> bool:

@@ -1,6 +1,6 @@
 """Every column layout of the environments' arrays, one named enum each (the physics layer has its
 own: the state :class:`kkgym.physics.state.S`, the parameters :class:`kkgym.physics.params.P`, the
-batch buffer :class:`kkgym.physics.kernel.B`).
+batch buffer :class:`kkgym.physics.kernel.Column`).
 
 A member names the first column of its quantity; quantities of several columns say how many. The
 arrays, one row per env (N rows), are owned by :class:`kkgym.envs.engine.Engine`:

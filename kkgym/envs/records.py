@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 class Batch(NamedTuple):
     """N episodes: everything a step reads and writes, one row per env."""
 
-    b: NDArray[np.float64]  # (N, B_WIDTH) the physics buffer (kkgym.physics.kernel.B)
+    b: NDArray[np.float64]  # (N, B_WIDTH) the physics buffer (kkgym.physics.kernel.Column)
     cfg: NDArray[np.float64]  # (N, N_CFG) per-row settings, Cfg
     rng: NDArray[np.uint64]  # (N, N_RNG) in-step generator, Rng
     ou: NDArray[np.float64]  # (N, 3) disturbance torque now, N m

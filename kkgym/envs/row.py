@@ -29,8 +29,8 @@ from kkgym.envs.noise import NOISE_CLIP, clip, normal_zig, tnormal
 from kkgym.envs.records import Batch, Outcome, Starts
 from kkgym.envs.tasks.base import Motion
 from kkgym.envs.tasks.dispatch import task_reward, task_start, task_success
-from kkgym.physics import kernel as K
-from kkgym.physics.kernel import B
+from kkgym.physics import kernel
+from kkgym.physics.kernel import Column
 from kkgym.physics.kernel.common import _clearance
 from kkgym.physics.state import N_STATE, S, rotation
 
@@ -71,7 +71,7 @@ def torque(i: int, s: Batch, actions: NDArray[np.float32]) -> None:
     for j in range(3):
         aj = clip(float(actions[i, j]), 1.0)
         effort += aj * aj
-        s.b[i, B.U + j] = aj * tmax + s.ou[i, j]
+        s.b[i, Column.U + j] = aj * tmax + s.ou[i, j]
     s.diag[i, Diag.EFFORT] = effort
 
 
@@ -79,7 +79,7 @@ def torque(i: int, s: Batch, actions: NDArray[np.float32]) -> None:
 def finish(task: Any, i: int, s: Batch) -> None:
     """After the physics: row i's disturbance update, observation, diagnostics and reward terms."""
     b = s.b
-    if b[i, B.STATUS] == K.NUMERICAL_ERROR and not _row_finite(b, i):
+    if b[i, Column.STATUS] == kernel.NUMERICAL_ERROR and not _row_finite(b, i):
         # Only reachable by writing a non-finite state into the buffer: keep the last observation
         # and report no reward rather than compute from NaN.
         for k in range(s.terms.shape[1]):
@@ -90,7 +90,7 @@ def finish(task: Any, i: int, s: Batch) -> None:
     observe(i, b, s.cfg, s.rng, s.obs)
     m = motion(i, b, s.diag[i, Diag.EFFORT])
     s.diag[i, Diag.TILT] = m.tilt
-    s.diag[i, Diag.CLEARANCE] = K.row_clearance(b, i)
+    s.diag[i, Diag.CLEARANCE] = kernel.row_clearance(b, i)
     s.diag[i, Diag.SPEED] = m.speed
     task_reward(task, i, m, b, s.cfg, s.weights, s.work, s.terms)
     s.diag[i, Diag.SUCCESS] = 1.0 if task_success(task, i, m, b, s.cfg, s.work) else 0.0
@@ -164,12 +164,12 @@ def motion(i: int, b: NDArray[np.float64], effort: float) -> Motion:
     v2 = b[i, S.V2]
     v3 = b[i, S.V3]
     return Motion(math.acos(c), c, r00 * v1 + r01 * v2 + r02 * v3, r10 * v1 + r11 * v2 + r12 * v3,
-                  math.sqrt(v1 * v1 + v2 * v2 + v3 * v3), effort, b[i, B.STATUS] == K.LANDED)
+                  math.sqrt(v1 * v1 + v2 * v2 + v3 * v3), effort, b[i, Column.STATUS] == kernel.LANDED)
 
 
 @jit_rows
 def _row_finite(b: NDArray[np.float64], i: int) -> bool:
-    for j in range(B.STATUS):  # noqa: SIM110 (numba compiles no generator expressions)
+    for j in range(Column.STATUS):  # noqa: SIM110 (numba compiles no generator expressions)
         if not math.isfinite(b[i, j]):
             return False
     return True
@@ -187,7 +187,7 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     is Python). The reward is the sum of the task's terms, in their order.
     """
     b = s.b
-    st = b[i, B.STATUS]
+    st = b[i, Column.STATUS]
     tilt_deg = math.degrees(s.diag[i, Diag.TILT])
     term = False
     trunc = False
@@ -199,9 +199,9 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     if restart:
         rewards[i] = 0.0
     else:
-        term = st == K.LANDED
-        num = st == K.NUMERICAL_ERROR
-        trunc = (num or b[i, B.T] >= s.cfg[i, Cfg.MAX_TIME] - 1e-9) and not term
+        term = st == kernel.LANDED
+        num = st == kernel.NUMERICAL_ERROR
+        trunc = (num or b[i, Column.T] >= s.cfg[i, Cfg.MAX_TIME] - 1e-9) and not term
         max_steps = s.cfg[i, Cfg.MAX_STEPS]
         if max_steps >= 0.0 and s.steps[i] >= max_steps:
             trunc = True
@@ -210,7 +210,7 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
             r += terms[i, k]
         rewards[i] = r
     end = term or trunc
-    land = end and st == K.LANDED
+    land = end and st == kernel.LANDED
     flags[Flag.TERMINATED, i] = term
     flags[Flag.TRUNCATED, i] = trunc
     flags[Flag.NUMERICAL, i] = num
@@ -220,10 +220,10 @@ def outcome(i: int, restart: bool, s: Batch, out: Outcome) -> bool:
     info[Info.TILT_DEG, i] = tilt_deg
     info[Info.HEIGHT, i] = b[i, S.Z]
     info[Info.CLEARANCE, i] = s.diag[i, Diag.CLEARANCE]
-    info[Info.TIME, i] = b[i, B.T]
+    info[Info.TIME, i] = b[i, Column.T]
     info[Info.LANDING_TILT, i] = tilt_deg if land else 0.0
     info[Info.LANDING_SPEED, i] = s.diag[i, Diag.SPEED] if land else 0.0
-    info[Info.FALL_TIME, i] = b[i, B.T] if land else 0.0
+    info[Info.FALL_TIME, i] = b[i, Column.T] if land else 0.0
     for k in range(terms.shape[1]):
         info[Info.TERMS + k, i] = terms[i, k]
     return end
@@ -260,9 +260,9 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
         return False
     b = s.b
     for j in range(N_STATE):
-        b[i, B.Y + j] = y[j]
+        b[i, Column.Y + j] = y[j]
     for j in range(st.packed.shape[1]):
-        b[i, B.P + j] = st.packed[k, j]
+        b[i, Column.P + j] = st.packed[k, j]
     cfg = s.cfg
     cfg[i, Cfg.MAX_TORQUE] = st.bound[k]
     cfg[i, Cfg.OU_SIGMA] = lim[Limit.DISTURBANCE] * st.bound[k]
@@ -280,10 +280,10 @@ def start_row(task: Any, k: int, s: Batch, st: Starts) -> bool:
     for j in range(s.work.shape[1]):
         s.work[i, j] = 0.0
     task_start(task, i, motion(i, b, 0.0), b, cfg, s.work)
-    b[i, B.T] = 0.0
-    b[i, B.STATUS] = K.FLYING
+    b[i, Column.T] = 0.0
+    b[i, Column.STATUS] = kernel.FLYING
     for j in range(3):
-        b[i, B.U + j] = 0.0
+        b[i, Column.U + j] = 0.0
     observe(i, b, cfg, s.rng, s.obs)
     s.diag[i, Diag.TILT] = tilt
     s.diag[i, Diag.CLEARANCE] = c

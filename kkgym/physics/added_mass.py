@@ -201,9 +201,9 @@ def potential_coefficients(eps: float) -> tuple[float, float, float]:
     of the deviation from strip theory in ln eps, within 2e-6 of :func:`torus_coefficients` between
     nodes (tested), the node values exactly. Below the first node (1e-4) strip theory's values,
     within 1e-7. Raises ValueError outside (0, last node]."""
-    from kkgym.physics import added_mass_table as T
+    from kkgym.physics import added_mass_table
 
-    nodes = T.EPS
+    nodes = added_mass_table.EPS
     e = float(eps)
     if not (math.isfinite(e) and 0.0 < e <= nodes[-1] * (1.0 + 1e-12)):
         raise ValueError(f"d/D must lie in (0, {float(nodes[-1])!r}] for the added-mass table, "
@@ -211,6 +211,7 @@ def potential_coefficients(eps: float) -> tuple[float, float, float]:
     if e < nodes[0]:
         return STRIP_THEORY
     x = math.log(min(e, float(nodes[-1])))
-    k3, k1, j1 = (ppoly.evaluate(T.LOG_EPS, c, x) + base for c, base in
-                  zip((T.SPLINE_K3, T.SPLINE_K1, T.SPLINE_J1), STRIP_THEORY, strict=True))
+    splines = (added_mass_table.SPLINE_K3, added_mass_table.SPLINE_K1, added_mass_table.SPLINE_J1)
+    k3, k1, j1 = (ppoly.evaluate(added_mass_table.LOG_EPS, c, x) + base for c, base in
+                  zip(splines, STRIP_THEORY, strict=True))
     return k3, k1, j1

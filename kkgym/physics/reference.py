@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import TorusParams
 
 Array = NDArray[np.float64]
@@ -35,17 +35,17 @@ def solve_reference(
         tq = torque
 
         def f(t: float, y: Array) -> Array:
-            return K.rhs_py(t, y, p, np.asarray(tq(t), dtype=np.float64))
+            return kernel.rhs_py(t, y, p, np.asarray(tq(t), dtype=np.float64))
     else:
         u = np.asarray(torque, dtype=np.float64)
 
         def f(t: float, y: Array) -> Array:
-            return K.rhs_py(t, y, p, u)
+            return kernel.rhs_py(t, y, p, u)
 
     events = None
     if land:
         def contact(t: float, y: Array) -> float:
-            return float(K.clearance(np.ascontiguousarray(y), p))
+            return float(kernel.clearance(np.ascontiguousarray(y), p))
         contact.terminal = True  # type: ignore[attr-defined]
         contact.direction = -1  # type: ignore[attr-defined]
         events = [contact]

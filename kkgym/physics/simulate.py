@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import TorusParams
 from kkgym.physics.state import N_STATE
 
@@ -30,16 +30,16 @@ def make_buffer(
     if y.shape[1] != N_STATE:
         raise ValueError(f"states must have {N_STATE} columns, got shape {y.shape}")
     n = y.shape[0]
-    b = K.new_buffer(n)
-    b[:, K.B_Y:K.B_Y + N_STATE] = y
-    b[:, K.B_T] = t0
-    b[:, K.B_U:K.B_U + 3] = np.broadcast_to(np.asarray(torque, dtype=np.float64), (n, 3))
+    b = kernel.new_buffer(n)
+    b[:, kernel.B_Y:kernel.B_Y + N_STATE] = y
+    b[:, kernel.B_T] = t0
+    b[:, kernel.B_U:kernel.B_U + 3] = np.broadcast_to(np.asarray(torque, dtype=np.float64), (n, 3))
     if isinstance(params, TorusParams):
-        b[:, K.B_P:] = params.pack()
+        b[:, kernel.B_P:] = params.pack()
     else:
         if len(params) != n:
             raise ValueError(f"params must be one TorusParams or {n}, got {len(params)}")
-        b[:, K.B_P:] = np.stack([p.pack() for p in params])
+        b[:, kernel.B_P:] = np.stack([p.pack() for p in params])
     return b
 
 
@@ -57,8 +57,8 @@ def integrate(
     if n < 0 or not math.isclose(n * h, duration, rel_tol=1e-9, abs_tol=1e-12):
         raise ValueError(f"duration must be a non-negative multiple of h={h!r}, got {duration!r}")
     b = make_buffer(params, y0, t0, torque)
-    K.advance(b, h, n, land)
-    return b[0, :N_STATE].copy(), float(b[0, K.B_T]), int(b[0, K.B_STATUS])
+    kernel.advance(b, h, n, land)
+    return b[0, :N_STATE].copy(), float(b[0, kernel.B_T]), int(b[0, kernel.B_STATUS])
 
 
 def record(
@@ -76,10 +76,10 @@ def record(
     nsteps = math.ceil(t_end / (h * substeps) - 1e-9)
     for _ in range(nsteps):
         if torque is not None:
-            b[0, K.B_U:K.B_U + 3] = torque(float(b[0, K.B_T]), b[0, :N_STATE])
-        K.advance(b, h, substeps, land)
-        ts.append(float(b[0, K.B_T]))
+            b[0, kernel.B_U:kernel.B_U + 3] = torque(float(b[0, kernel.B_T]), b[0, :N_STATE])
+        kernel.advance(b, h, substeps, land)
+        ts.append(float(b[0, kernel.B_T]))
         ys.append(b[0, :N_STATE].copy())
-        if b[0, K.B_STATUS] != K.FLYING:
+        if b[0, kernel.B_STATUS] != kernel.FLYING:
             break
-    return np.array(ts), np.array(ys), int(b[0, K.B_STATUS])
+    return np.array(ts), np.array(ys), int(b[0, kernel.B_STATUS])

@@ -14,8 +14,7 @@ import pytest
 import kkgym  # noqa: F401  (registers the ids)
 from kkgym.envs.engine import torus_kind
 from kkgym.envs.integrators import Integrator
-from kkgym.physics import TorusParams, preset
-from kkgym.physics import kernel as K
+from kkgym.physics import TorusParams, kernel, preset
 from kkgym.physics.params import MemoryMode
 
 ELAPSED = TorusParams(memory=MemoryMode.ELAPSED)
@@ -25,12 +24,12 @@ def test_kinds_and_their_union() -> None:
     assert torus_kind(TorusParams()) == "paper-fixed"
     assert torus_kind(ELAPSED) == "paper"
     assert torus_kind(preset("kirchhoff")) == "kirchhoff"
-    assert K.union_kind("paper-fixed", "paper") == "paper"
-    assert K.union_kind("paper", "paper-fixed") == "paper"
-    assert K.union_kind("paper-fixed", "kirchhoff") == "any"
-    assert K.union_kind("kirchhoff", "paper") == "any"
-    assert K.union_kind("any", "paper-fixed") == "any"
-    assert set(K.INTEGRATORS) == {"paper-fixed", "paper", "kirchhoff", "any"}
+    assert kernel.union_kind("paper-fixed", "paper") == "paper"
+    assert kernel.union_kind("paper", "paper-fixed") == "paper"
+    assert kernel.union_kind("paper-fixed", "kirchhoff") == "any"
+    assert kernel.union_kind("kirchhoff", "paper") == "any"
+    assert kernel.union_kind("any", "paper-fixed") == "any"
+    assert set(kernel.INTEGRATORS) == {"paper-fixed", "paper", "kirchhoff", "any"}
     with pytest.raises(ValueError, match="kind must be one of"):
         Integrator("fast", False)
 
@@ -44,14 +43,15 @@ def _check_steps(engine: Any, step: Callable[[], None], steps: int) -> int:
         before = engine.buf.copy()
         step()
         after = engine.buf
-        flying = before[:, K.B_STATUS] == K.FLYING
+        flying = before[:, kernel.B_STATUS] == kernel.FLYING
         ref = before.copy()
-        ref[:, K.B_U:K.B_U + 3] = after[:, K.B_U:K.B_U + 3]  # the torque held over the step
-        ref[~flying, K.B_STATUS] = K.LANDED  # rows that restart are not stepped
-        K.advance_scalar(ref, h, nsub, True)
+        # the torque held over the step
+        ref[:, kernel.B_U:kernel.B_U + 3] = after[:, kernel.B_U:kernel.B_U + 3]
+        ref[~flying, kernel.B_STATUS] = kernel.LANDED  # rows that restart are not stepped
+        kernel.advance_scalar(ref, h, nsub, True)
         for i in np.flatnonzero(flying):
-            assert after[i, K.B_STATUS] == ref[i, K.B_STATUS], i
-            assert np.array_equal(after[i, :K.B_T + 1], ref[i, :K.B_T + 1]), i
+            assert after[i, kernel.B_STATUS] == ref[i, kernel.B_STATUS], i
+            assert np.array_equal(after[i, :kernel.B_T + 1], ref[i, :kernel.B_T + 1]), i
             checked += 1
     return checked
 

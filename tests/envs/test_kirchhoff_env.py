@@ -10,8 +10,7 @@ import pytest
 
 import kkgym  # noqa: F401  (registers the env ids)
 from kkgym.envs import FallingTorusVectorEnv
-from kkgym.physics import kernel as K
-from kkgym.physics import simulate
+from kkgym.physics import kernel, simulate
 from kkgym.physics.params import TorusParams, preset
 from kkgym.physics.state import tilt_of
 
@@ -39,8 +38,8 @@ def test_env_steps_are_the_kirchhoff_kernel_and_the_tilt_changes_on_its_own() ->
     paper = simulate.make_buffer(TorusParams(), y0[None, :])
     for _ in range(40):
         env.step(np.zeros(3, dtype=np.float32))
-        K.advance(b, cfg.h, cfg.substeps, True)
-        K.advance(paper, cfg.h, cfg.substeps, True)
+        kernel.advance(b, cfg.h, cfg.substeps, True)
+        kernel.advance(paper, cfg.h, cfg.substeps, True)
         assert np.array_equal(env.unwrapped.state, b[0, :13])
     assert tilt_of(b[0, 6:10]) < np.radians(35.0)
     assert tilt_of(paper[0, 6:10]) == pytest.approx(np.radians(40.0), abs=1e-6)

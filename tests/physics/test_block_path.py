@@ -8,8 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kkgym.physics import kernel as K
-from kkgym.physics import simulate
+from kkgym.physics import kernel, simulate
 from kkgym.physics.kernel import blocks, dispatch
 from kkgym.physics.params import MemoryMode, TorusParams
 from kkgym.physics.state import N_STATE, make_state, quat_from_tilt
@@ -37,12 +36,12 @@ def mixed_batch(params: TorusParams, n: int, seed: int) -> np.ndarray:
             quat=quat_from_tilt(rng.uniform(0.0, 1.5), rng.uniform(0.0, 6.3), rng.uniform(0.0, 6.3)),
             position=(rng.normal(), rng.normal(), height)))
     b = simulate.make_buffer(params, np.array(rows))
-    b[:, K.B_U:K.B_U + 3] = rng.normal(0.0, 1e-5, (n, 3))
-    b[:, K.B_T] = rng.uniform(0.0, 3.0, n)
+    b[:, kernel.B_U:kernel.B_U + 3] = rng.normal(0.0, 1e-5, (n, 3))
+    b[:, kernel.B_T] = rng.uniform(0.0, 3.0, n)
     if n > 10:
         b[3, 0] = np.nan
-        b[6, K.B_STATUS] = K.LANDED
-        b[9, K.B_STATUS] = K.NUMERICAL_ERROR
+        b[6, kernel.B_STATUS] = kernel.LANDED
+        b[9, kernel.B_STATUS] = kernel.NUMERICAL_ERROR
     return b
 
 
@@ -55,9 +54,9 @@ def test_block_path_equals_scalar_path_bitwise(name: str, n: int, land: bool) ->
     fast = b.copy()
     par = b.copy()
     for _ in range(5):  # several calls, so rows land, fall back and come back onto the path
-        K.advance_scalar(ref, 1.0 / 120, 3, land)
-        K.advance(fast, 1.0 / 120, 3, land)
-        K.advance_parallel(par, 1.0 / 120, 3, land)
+        kernel.advance_scalar(ref, 1.0 / 120, 3, land)
+        kernel.advance(fast, 1.0 / 120, 3, land)
+        kernel.advance_parallel(par, 1.0 / 120, 3, land)
     np.testing.assert_array_equal(fast, ref)
     np.testing.assert_array_equal(par, ref)
 
@@ -66,11 +65,11 @@ def test_the_mixed_batch_exercises_every_outcome() -> None:
     """The equality above means something only if the batch lands rows, errors rows and keeps rows
     on the block path; check the outcomes, and that ordinary lanes never leave the block path."""
     b = mixed_batch(PARAMS["default"], 203, seed=1)
-    K.advance_scalar(b, 1.0 / 120, 30, True)
-    status = b[:, K.B_STATUS]
-    assert (status == K.LANDED).sum() >= 5
-    assert (status == K.NUMERICAL_ERROR).sum() >= 2
-    assert (status == K.FLYING).sum() >= 100
+    kernel.advance_scalar(b, 1.0 / 120, 30, True)
+    status = b[:, kernel.B_STATUS]
+    assert (status == kernel.LANDED).sum() >= 5
+    assert (status == kernel.NUMERICAL_ERROR).sum() >= 2
+    assert (status == kernel.FLYING).sum() >= 100
 
 
 def test_ordinary_lanes_stay_on_the_block_path() -> None:
@@ -82,14 +81,14 @@ def test_ordinary_lanes_stay_on_the_block_path() -> None:
     b[:, 12] = 1.0  # high above the bottom
     b[:, 0] = 0.0
     ref = b.copy()
-    ws = np.zeros(blocks._WROWS * K.LANES)
+    ws = np.zeros(blocks._WROWS * kernel.LANES)
     rows = np.arange(8, dtype=np.int64)
     dispatch._advance_block(b, rows, 0, 8, 1.0 / 120, 6, True, ws)
-    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
+    fail = ws[blocks._WFAIL * kernel.LANES:(blocks._WFAIL + 1) * kernel.LANES]
     assert np.all(fail == 6)
-    k = ws[blocks._WK * K.LANES:(blocks._WK + 1) * K.LANES]
+    k = ws[blocks._WK * kernel.LANES:(blocks._WK + 1) * kernel.LANES]
     assert k.max() >= 1
-    K.advance_scalar(ref, 1.0 / 120, 6, True)
+    kernel.advance_scalar(ref, 1.0 / 120, 6, True)
     np.testing.assert_array_equal(b, ref)
 
 
@@ -99,14 +98,14 @@ def test_a_lane_that_leaves_the_block_path_is_finished_on_the_scalar_path() -> N
     y = make_state(velocity=(0.0, 0.0, -0.1), omega=(0.0, 0.0, 20.0),
                    quat=quat_from_tilt(0.3, 0.0), position=(0.0, 0.0, 1.0))
     b = simulate.make_buffer(p, np.tile(y, (8, 1)))
-    b[0, K.B_U + 2] = 4.6e-3  # spins row 0 up by ~480 rad/s^2: 4 rad/s per substep
+    b[0, kernel.B_U + 2] = 4.6e-3  # spins row 0 up by ~480 rad/s^2: 4 rad/s per substep
     ref = b.copy()
-    ws = np.zeros(blocks._WROWS * K.LANES)
+    ws = np.zeros(blocks._WROWS * kernel.LANES)
     dispatch._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
-    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
+    fail = ws[blocks._WFAIL * kernel.LANES:(blocks._WFAIL + 1) * kernel.LANES]
     assert 0 < fail[0] < 8  # row 0 left the path after at least one substep
     assert np.all(fail[1:] == 8)
-    K.advance_scalar(ref, 1.0 / 120, 8, True)
+    kernel.advance_scalar(ref, 1.0 / 120, 8, True)
     np.testing.assert_array_equal(b, ref)
     assert np.all(np.isfinite(b[:, :N_STATE]))
 
@@ -124,12 +123,12 @@ def test_lanes_in_contact_range_stay_on_the_block_path_until_they_touch() -> Non
     b = simulate.make_buffer(p, np.array(rows))
     assert np.all(b[:, 12] < p.R + p.r)
     ref = b.copy()
-    ws = np.zeros(blocks._WROWS * K.LANES)
+    ws = np.zeros(blocks._WROWS * kernel.LANES)
     dispatch._advance_block(b, np.arange(8, dtype=np.int64), 0, 8, 1.0 / 120, 8, True, ws)
-    fail = ws[blocks._WFAIL * K.LANES:(blocks._WFAIL + 1) * K.LANES]
-    assert 0 < fail[0] < 8 and b[0, K.B_STATUS] == K.LANDED
-    assert np.all(fail[1:] == 8) and np.all(b[1:, K.B_STATUS] == K.FLYING)
-    K.advance_scalar(ref, 1.0 / 120, 8, True)
+    fail = ws[blocks._WFAIL * kernel.LANES:(blocks._WFAIL + 1) * kernel.LANES]
+    assert 0 < fail[0] < 8 and b[0, kernel.B_STATUS] == kernel.LANDED
+    assert np.all(fail[1:] == 8) and np.all(b[1:, kernel.B_STATUS] == kernel.FLYING)
+    kernel.advance_scalar(ref, 1.0 / 120, 8, True)
     np.testing.assert_array_equal(b, ref)
 
 
@@ -138,13 +137,13 @@ def test_new_workspace_rows_start_on_cache_lines(blocks: int) -> None:
     """Every block's scratch starts on a cache line, zeroed, of the kernel's size, whatever
     address NumPy gives the allocation (several allocations, so several offsets)."""
     for _ in range(8):
-        ws = K.new_workspace(blocks)
-        assert ws.shape == (blocks, K.WORKSPACE) and ws.dtype == np.float64
+        ws = kernel.new_workspace(blocks)
+        assert ws.shape == (blocks, kernel.WORKSPACE) and ws.dtype == np.float64
         assert ws.flags.c_contiguous and not ws.any()
-        assert all(ws[c].ctypes.data % K.CACHE_LINE == 0 for c in range(blocks))
+        assert all(ws[c].ctypes.data % kernel.CACHE_LINE == 0 for c in range(blocks))
 
 
 @pytest.mark.parametrize("blocks", [-1, 2.0, "3", None])
 def test_new_workspace_refuses_a_bad_count(blocks: object) -> None:
     with pytest.raises(ValueError, match=r"blocks must be an integer >= 0, got"):
-        K.new_workspace(blocks)  # type: ignore[arg-type]
+        kernel.new_workspace(blocks)  # type: ignore[arg-type]

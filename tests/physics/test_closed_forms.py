@@ -20,8 +20,7 @@ from scipy.integrate import solve_ivp
 
 from kkgym.envs.config import EnvConfig
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
-from kkgym.physics import reference, simulate
+from kkgym.physics import kernel, reference, simulate
 from kkgym.physics.params import InertiaModel, P, TorqueModel, TorusParams
 from kkgym.physics.state import N_STATE, OMEGA, VEL, make_state, quat_from_tilt
 
@@ -51,16 +50,16 @@ def record_packed(
     torque: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> tuple[Array, Array]:
     """Record the kernel's path from a packed parameter vector (so coefficients can be edited)."""
-    b = K.new_buffer(1)
-    b[0, K.B_Y:K.B_Y + N_STATE] = y0
-    b[0, K.B_U:K.B_U + 3] = torque
-    b[0, K.B_P:] = p
+    b = kernel.new_buffer(1)
+    b[0, kernel.B_Y:kernel.B_Y + N_STATE] = y0
+    b[0, kernel.B_U:kernel.B_U + 3] = torque
+    b[0, kernel.B_P:] = p
     nsub = round(every / h)
     ts, ys = [0.0], [b[0, :N_STATE].copy()]
     for _ in range(round(t_end / every)):
-        K.advance(b, h, nsub, False)
-        assert b[0, K.B_STATUS] == K.FLYING
-        ts.append(float(b[0, K.B_T]))
+        kernel.advance(b, h, nsub, False)
+        assert b[0, kernel.B_STATUS] == kernel.FLYING
+        ts.append(float(b[0, kernel.B_T]))
         ys.append(b[0, :N_STATE].copy())
     return np.array(ts), np.array(ys)
 
@@ -69,7 +68,7 @@ def omega_error(params: TorusParams, omega0: tuple[float, float, float], h: floa
     """Relative error of the kernel's Omega against PHYSICS.md §4.2 over T_END."""
     y0 = make_state(omega=omega0, position=(0.0, 0.0, 1e7))
     ts, ys, status = simulate.record(params, y0, T_END, h, round(RECORD_EVERY / h), land=False)
-    assert status == K.FLYING
+    assert status == kernel.FLYING
     exact = cf.omega(ts, omega0, params.I1, params.I3, params.c1, params.c3)
     return float(np.max(np.abs(ys[:, OMEGA] - exact)) / np.max(np.linalg.norm(exact, axis=1)))
 

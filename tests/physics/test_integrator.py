@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
-from kkgym.physics import reference, simulate
+from kkgym.physics import kernel, reference, simulate
 from kkgym.physics.params import InertiaModel, MemoryMode, TorqueModel, TorusParams
 from kkgym.physics.state import N_STATE, OMEGA, POS, QUAT, VEL, make_state, quat_from_tilt
 
@@ -27,11 +26,11 @@ def test_quaternion_stays_unit_over_1e5_substeps() -> None:
     worst = 0.0
     tilts = []
     for _ in range(100):
-        K.advance(b, H, 1000, False)
-        assert b[0, K.B_STATUS] == K.FLYING
+        kernel.advance(b, H, 1000, False)
+        assert b[0, kernel.B_STATUS] == kernel.FLYING
         worst = max(worst, abs(float(np.linalg.norm(b[0, QUAT])) - 1.0))
         tilts.append(float(b[0, QUAT][1] ** 2 + b[0, QUAT][2] ** 2))
-    assert b[0, K.B_T] == pytest.approx(500.0, rel=1e-12)
+    assert b[0, kernel.B_T] == pytest.approx(500.0, rel=1e-12)
     assert worst <= 1e-12
     assert max(tilts) - min(tilts) > 0.1  # it does tumble
 
@@ -58,7 +57,7 @@ def test_rk4_matches_dop853_reference(params: TorusParams) -> None:
     """Controlled (constant in-plane torque), tumbling, drag on, 8 s: every group <= 1e-6."""
     ts, ys, status = simulate.record(params, TUMBLING, 8.0, H, 20, torque=lambda t, y: TORQUE,
                                      land=False)
-    assert status == K.FLYING
+    assert status == kernel.FLYING
     _, yr = reference.solve_reference(params, TUMBLING, ts, torque=TORQUE)
     errors = _state_errors(ys, yr)
     assert max(errors.values()) <= 1e-6, errors
@@ -96,10 +95,10 @@ def test_batch_rows_equal_single_rows_bitwise() -> None:
     states, params = _random_batch(8)
     torques = np.random.default_rng(2).normal(0, 1e-5, (8, 3))
     batch = simulate.make_buffer(params, states, torque=torques)
-    K.advance(batch, H, 200, False)
+    kernel.advance(batch, H, 200, False)
     for i in range(8):
         single = simulate.make_buffer(params[i], states[i], torque=torques[i])
-        K.advance(single, H, 200, False)
+        kernel.advance(single, H, 200, False)
         assert np.array_equal(batch[i], single[0]), i
     assert len({row.tobytes() for row in batch[:, :N_STATE]}) == 8
 
@@ -107,26 +106,26 @@ def test_batch_rows_equal_single_rows_bitwise() -> None:
 def test_parallel_equals_serial_bitwise() -> None:
     states, params = _random_batch(64, seed=3)
     b1 = simulate.make_buffer([params[i % 8] for i in range(64)], states)
-    b1[:, K.B_U:K.B_U + 3] = np.random.default_rng(4).normal(0, 1e-5, (64, 3))
+    b1[:, kernel.B_U:kernel.B_U + 3] = np.random.default_rng(4).normal(0, 1e-5, (64, 3))
     b2 = b1.copy()
-    K.advance(b1, H, 300, True)
-    K.advance_parallel(b2, H, 300, True)
+    kernel.advance(b1, H, 300, True)
+    kernel.advance_parallel(b2, H, 300, True)
     assert np.array_equal(b1, b2)
-    assert np.any(b1[:, K.B_STATUS] == K.FLYING)
+    assert np.any(b1[:, kernel.B_STATUS] == kernel.FLYING)
 
 
-@pytest.mark.parametrize("fn", [K.advance, K.advance_parallel], ids=["serial", "parallel"])
+@pytest.mark.parametrize("fn", [kernel.advance, kernel.advance_parallel], ids=["serial", "parallel"])
 def test_rows_not_flying_are_left_untouched(fn) -> None:  # type: ignore[no-untyped-def]
     states, params = _random_batch(6, seed=5)
     b = simulate.make_buffer(params, states)
-    b[1, K.B_STATUS] = K.LANDED
-    b[4, K.B_STATUS] = K.NUMERICAL_ERROR
+    b[1, kernel.B_STATUS] = kernel.LANDED
+    b[4, kernel.B_STATUS] = kernel.NUMERICAL_ERROR
     before = b.copy()
     fn(b, H, 50, True)
     for i in (1, 4):
         assert np.array_equal(b[i], before[i])
     for i in (0, 2, 3, 5):
-        assert b[i, K.B_T] == pytest.approx(50 * H)
+        assert b[i, kernel.B_T] == pytest.approx(50 * H)
         assert not np.array_equal(b[i, :N_STATE], before[i, :N_STATE])
 
 
@@ -136,13 +135,13 @@ def test_nan_state_on_entry_gives_numerical_error() -> None:
     b = simulate.make_buffer(params, [TUMBLING, TUMBLING])
     b[0, OMEGA.start + 1] = np.nan
     before = b.copy()
-    K.advance(b, H, 10, False)
-    assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
-    assert b[0, K.B_T] == before[0, K.B_T]
+    kernel.advance(b, H, 10, False)
+    assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
+    assert b[0, kernel.B_T] == before[0, kernel.B_T]
     assert np.array_equal(b[0, :N_STATE], before[0, :N_STATE], equal_nan=True)
-    assert b[1, K.B_STATUS] == K.FLYING  # the neighbour is unaffected
+    assert b[1, kernel.B_STATUS] == kernel.FLYING  # the neighbour is unaffected
     frozen = b[0].copy()
-    K.advance(b, H, 10, False)  # and stays frozen
+    kernel.advance(b, H, 10, False)  # and stays frozen
     assert np.array_equal(b[0], frozen, equal_nan=True)
 
 
@@ -152,11 +151,11 @@ def test_state_turning_non_finite_keeps_the_last_finite_state() -> None:
     params = TorusParams()
     b = simulate.make_buffer(params, TUMBLING, torque=(1e300, 0.0, 0.0))
     before = b.copy()
-    K.advance(b, H, 10, False)
-    assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+    kernel.advance(b, H, 10, False)
+    assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
     assert np.all(np.isfinite(b[0]))
     assert np.array_equal(b[0, :N_STATE], before[0, :N_STATE])
-    assert b[0, K.B_T] == 0.0
+    assert b[0, kernel.B_T] == 0.0
 
 
 def test_runaway_spin_ends_in_numerical_error_with_a_finite_state() -> None:
@@ -164,10 +163,10 @@ def test_runaway_spin_ends_in_numerical_error_with_a_finite_state() -> None:
     limit is reached. The row stops with NUMERICAL_ERROR, and what it holds is finite."""
     params = TorusParams()
     b = simulate.make_buffer(params, TUMBLING, torque=(0.0, 0.0, 1.0))
-    K.advance(b, H, 400, False)  # 2 s
-    assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+    kernel.advance(b, H, 400, False)  # 2 s
+    assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
     assert np.all(np.isfinite(b[0]))
-    assert b[0, K.B_T] < 2.0
+    assert b[0, kernel.B_T] < 2.0
 
 
 def test_very_fast_spin_is_subdivided_and_matches_closed_form() -> None:
@@ -179,7 +178,7 @@ def test_very_fast_spin_is_subdivided_and_matches_closed_form() -> None:
     w0 = (0.5, 0.2, 2000.0)
     y0 = make_state(omega=w0, position=(0.0, 0.0, 1e7))
     ts, ys, status = simulate.record(params, y0, 1.0, H, 10, land=False)
-    assert status == K.FLYING
+    assert status == kernel.FLYING
     exact = cf.omega(ts, w0, params.I1, params.I3, params.c1, params.c3)
     err = np.max(np.abs(ys[:, OMEGA] - exact)) / np.max(np.linalg.norm(exact, axis=1))
     assert err <= 1e-6
@@ -194,18 +193,18 @@ def test_absurd_spin_gives_numerical_error_not_nan(spin: float) -> None:
     b = simulate.make_buffer(params, TUMBLING)
     b[0, OMEGA.start + 2] = spin
     before = b.copy()
-    K.advance(b, H, 5, False)
-    assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+    kernel.advance(b, H, 5, False)
+    assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
     assert not np.any(np.isnan(b[0]))
-    assert np.array_equal(b[0], np.where(np.arange(b.shape[1]) == K.B_STATUS, b[0], before[0]))
+    assert np.array_equal(b[0], np.where(np.arange(b.shape[1]) == kernel.B_STATUS, b[0], before[0]))
 
 
 def test_fast_advance_equals_advance_bitwise() -> None:
-    fast = K.fast_advance()
+    fast = kernel.fast_advance()
     states, params = _random_batch(4, seed=7)
     b1 = simulate.make_buffer(params, states)
     b2 = b1.copy()
-    K.advance(b1, H, 10, True)
+    kernel.advance(b1, H, 10, True)
     fast(b2, H, 10, True)
     assert np.array_equal(b1, b2)
 
@@ -214,7 +213,7 @@ def test_rhs_py_matches_rhs() -> None:
     params = TorusParams()
     p = params.pack()
     out = np.empty(N_STATE)
-    K.rhs(0.3, TUMBLING, p, TORQUE, out)
-    assert np.array_equal(out, K.rhs_py(0.3, TUMBLING, p, TORQUE))
+    kernel.rhs(0.3, TUMBLING, p, TORQUE, out)
+    assert np.array_equal(out, kernel.rhs_py(0.3, TUMBLING, p, TORQUE))
     # dq/dt = q (x) (0, Omega) / 2 is tangent to the unit sphere.
     assert abs(float(out[QUAT] @ TUMBLING[QUAT])) <= 1e-15

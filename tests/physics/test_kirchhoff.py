@@ -11,8 +11,7 @@ import pytest
 from numpy.typing import NDArray
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
-from kkgym.physics import reference, simulate
+from kkgym.physics import kernel, reference, simulate
 from kkgym.physics.params import CirculationModel, Model, P, TorusParams, preset
 from kkgym.physics.state import (
     N_STATE,
@@ -50,9 +49,9 @@ def ideal_packed(params: TorusParams = IDEAL, gravity: bool = False) -> Array:
 
 def run(packed: Array, y0: Array, h: float, duration: float) -> Array:
     b = simulate.make_buffer(IDEAL, y0)
-    b[0, K.B_P:] = packed
-    K.advance(b, h, round(duration / h), False)
-    assert b[0, K.B_STATUS] == K.FLYING
+    b[0, kernel.B_P:] = packed
+    kernel.advance(b, h, round(duration / h), False)
+    assert b[0, kernel.B_STATUS] == kernel.FLYING
     return b[0, :N_STATE].copy()
 
 
@@ -123,7 +122,7 @@ def test_step_order_four_on_the_full_model_against_dop853() -> None:
     # stops depending on h).
     for h in (1e-3, 5e-4, 2.5e-4):
         y, _, st = simulate.integrate(p, y0, t_end, h)
-        assert st == K.FLYING
+        assert st == kernel.FLYING
         errs.append(float(np.abs(y - yr[-1]).max()))
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     assert all(3.7 <= o <= 4.3 for o in orders), (errs, orders)
@@ -142,13 +141,13 @@ def _rocking(theta0: float, speed: float, duration: float, h: float) -> tuple[Ar
     pb = R.T @ np.array([impulse, 0.0, 0.0])  # body-frame impulse
     y0 = make_state(velocity=pb / np.array([m1, m1, m3]), quat=q)
     b = simulate.make_buffer(IDEAL, y0)
-    b[0, K.B_P:] = ideal_packed()
+    b[0, kernel.B_P:] = ideal_packed()
     ts, th = [0.0], [theta0]
     n = round(duration / (10 * h))
     for _ in range(n):
-        K.advance(b, h, 10, False)
+        kernel.advance(b, h, 10, False)
         e3 = rotation_matrix(b[0, 6:10])[:, 2]
-        ts.append(float(b[0, K.B_T]))
+        ts.append(float(b[0, kernel.B_T]))
         th.append(math.atan2(e3[2], e3[0]))
     return np.array(ts), np.array(th), impulse
 
@@ -195,12 +194,12 @@ def test_munk_moment_pointwise() -> None:
     moment -U x (M_a U) (positive: it turns the torus broadside); the paper model has none."""
     u1, u3 = 0.3, 0.1
     y = make_state(velocity=(u1, 0.0, u3))
-    out = K.rhs_py(0.0, y, ideal_packed(), np.zeros(3))
+    out = kernel.rhs_py(0.0, y, ideal_packed(), np.zeros(3))
     assert out[4] == pytest.approx((IDEAL.a33 - IDEAL.a11) * u1 * u3 / IDEAL.J1, rel=1e-14)
     assert out[4] > 0.0 and out[3] == 0.0 and out[5] == 0.0
     paper = TorusParams(drag=False).pack()
     paper[P.G] = 0.0
-    assert K.rhs_py(0.0, y, paper, np.zeros(3))[3:6] == pytest.approx(np.zeros(3), abs=0.0)
+    assert kernel.rhs_py(0.0, y, paper, np.zeros(3))[3:6] == pytest.approx(np.zeros(3), abs=0.0)
 
 
 # ----- the quasi-steady forces -----------------------------------------------------------------------
@@ -220,7 +219,7 @@ def test_power_balance(circulation: CirculationModel) -> None:
     for _ in range(20):
         y = make_state(velocity=rng.normal(0, 0.2, 3), omega=rng.normal(0, 2.0, 3),
                        quat=quat_from_tilt(rng.uniform(0, 1.5), rng.uniform(0, 6)))
-        d = K.rhs_py(0.0, y, pk, np.zeros(3))
+        d = kernel.rhs_py(0.0, y, pk, np.zeros(3))
         U, W = y[0:3], y[3:6]
         dE = float(U @ (M * d[0:3]) + W @ (J * d[3:6]))
         s2 = U[0] ** 2 + U[1] ** 2
@@ -299,15 +298,15 @@ def test_mixed_batch_rows_equal_each_row_alone() -> None:
     b = simulate.make_buffer(params, y0, torque=torque)
     bp = b.copy()
     for _ in range(40):
-        K.advance(b, 0.025 / 3, 3, True)
-        K.advance_parallel(bp, 0.025 / 3, 3, True)
+        kernel.advance(b, 0.025 / 3, 3, True)
+        kernel.advance_parallel(bp, 0.025 / 3, 3, True)
     assert np.array_equal(b, bp)
     for k in range(13):
         bk = simulate.make_buffer(params[k], y0[k], torque=torque[k])
         for _ in range(40):
-            K.advance(bk, 0.025 / 3, 3, True)
+            kernel.advance(bk, 0.025 / 3, 3, True)
         assert np.array_equal(bk[0], b[k]), k
-    assert (b[:, K.B_STATUS] == K.LANDED).any()
+    assert (b[:, kernel.B_STATUS] == kernel.LANDED).any()
 
 
 def test_kirchhoff_contact_matches_dop853_event() -> None:
@@ -316,15 +315,15 @@ def test_kirchhoff_contact_matches_dop853_event() -> None:
                     quat=quat_from_tilt(0.6, 0.4), position=(0.0, 0.0, 0.4))
     b = simulate.make_buffer(p, y0)
     for _ in range(4000):
-        K.advance(b, 0.001, 5, True)
-        if b[0, K.B_STATUS] != K.FLYING:
+        kernel.advance(b, 0.001, 5, True)
+        if b[0, kernel.B_STATUS] != kernel.FLYING:
             break
-    assert b[0, K.B_STATUS] == K.LANDED
+    assert b[0, kernel.B_STATUS] == kernel.LANDED
     tr, yr = reference.solve_reference(p, y0, np.linspace(0.0, 10.0, 11), land=True,
                                        rtol=1e-12, atol=1e-14)
-    assert b[0, K.B_T] == pytest.approx(tr[-1], abs=5e-8)  # measured 1.5e-8 s at h = 1 ms
+    assert b[0, kernel.B_T] == pytest.approx(tr[-1], abs=5e-8)  # measured 1.5e-8 s at h = 1 ms
     assert np.abs(b[0, :N_STATE] - yr[-1]).max() <= 5e-7  # measured 1.0e-7
-    assert abs(K.clearance(b[0, :N_STATE].copy(), p.pack())) <= 1e-12
+    assert abs(kernel.clearance(b[0, :N_STATE].copy(), p.pack())) <= 1e-12
 
 
 def test_rk4_matches_dop853_on_a_tumbling_controlled_fall() -> None:
@@ -363,10 +362,10 @@ def _releases(n: int, seed: int) -> Array:
 def landing_tilts(params: TorusParams, y0: Array) -> Array:
     b = simulate.make_buffer(params, y0)
     for _ in range(4000):
-        K.advance(b, 0.025 / 3, 3, True)
-        if not (b[:, K.B_STATUS] == K.FLYING).any():
+        kernel.advance(b, 0.025 / 3, 3, True)
+        if not (b[:, kernel.B_STATUS] == kernel.FLYING).any():
             break
-    assert np.all(b[:, K.B_STATUS] == K.LANDED)
+    assert np.all(b[:, kernel.B_STATUS] == kernel.LANDED)
     return np.degrees(np.asarray(tilt_of(b[:, 6:10])))
 
 

@@ -10,8 +10,7 @@ import pytest
 from scipy.integrate import quad
 
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
-from kkgym.physics import simulate
+from kkgym.physics import kernel, simulate
 from kkgym.physics.params import MemoryMode, TorusParams
 from kkgym.physics.state import POS, QUAT, VEL, make_state, quat_from_tilt, rotation_matrix
 
@@ -37,7 +36,7 @@ def test_straight_fall_constant_acceleration(params: TorusParams, tilt: float) -
     assert a == pytest.approx((params.gamma - 1) * params.g
                               / (params.gamma + 0.5 + params.B_U * params.delta), rel=1e-14)
     y, t, status = _fall(params, tilt, 10.0, azimuth=0.8)
-    assert status == K.FLYING
+    assert status == kernel.FLYING
     R = rotation_matrix(y[QUAT])
     v_world = R @ y[VEL]
     speed = a * t

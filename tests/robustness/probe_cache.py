@@ -63,19 +63,19 @@ def _vector(n: int, parallel: bool | None = None) -> str:
 
 
 def kernel() -> str:
-    from kkgym.physics import kernel as K
+    from kkgym.physics import kernel as kernel_module
     from kkgym.physics.params import TorusParams
     from kkgym.physics.state import make_state, quat_from_tilt
 
     p = TorusParams().pack()
-    b = K.new_buffer(64)
+    b = kernel_module.new_buffer(64)
     for i in range(64):
-        b[i, K.B_Y:K.B_Y + 13] = make_state(omega=(0.1, 0.2, 1.0 + 0.01 * i),
-                                            quat=quat_from_tilt(0.01 * i), position=(0, 0, 0.5))
-        b[i, K.B_P:] = p
+        b[i, kernel_module.B_Y:kernel_module.B_Y + 13] = make_state(
+            omega=(0.1, 0.2, 1.0 + 0.01 * i), quat=quat_from_tilt(0.01 * i), position=(0, 0, 0.5))
+        b[i, kernel_module.B_P:] = p
     c = b.copy()
-    K.advance_parallel(b, 1.0 / 120, 30, True)
-    K.advance(c, 1.0 / 120, 30, True)
+    kernel_module.advance_parallel(b, 1.0 / 120, 30, True)
+    kernel_module.advance(c, 1.0 / 120, 30, True)
     if not np.array_equal(b, c):
         raise SystemExit("advance_parallel and advance differ")
     return _digest(b)
@@ -84,14 +84,14 @@ def kernel() -> str:
 def kernel_callee() -> str:
     """The parallel loop of advance_parallel alone, called from Python (issue 12's third trigger:
     before the fix it was the separate advance_rows_parallel; now the loop is advance_parallel's)."""
-    from kkgym.physics import kernel as K
+    from kkgym.physics import kernel as kernel_module
 
-    b = K.new_buffer(16)
-    fn = getattr(K, "advance_rows_parallel", None)
+    b = kernel_module.new_buffer(16)
+    fn = getattr(kernel_module, "advance_rows_parallel", None)
     if fn is not None:
-        fn(b, K.flying_rows(b), 1.0 / 120, 1, False)
+        fn(b, kernel_module.flying_rows(b), 1.0 / 120, 1, False)
     else:
-        K.advance_parallel(b, 1.0 / 120, 1, False)
+        kernel_module.advance_parallel(b, 1.0 / 120, 1, False)
     return _digest(b)
 
 
@@ -102,14 +102,14 @@ def train() -> str:
     import yaml
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # train.py is at the top level
-    import train as T
+    import train as train_module
 
     with tempfile.TemporaryDirectory() as d:
         hp = Path(d) / "ppo.yml"
         hp.write_text(yaml.safe_dump({"FallingTorus-v0": {
             "n_envs": 8, "n_timesteps": 256, "policy": "MlpPolicy", "n_steps": 16,
             "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"}}))
-        r = T.main(["--hyperparams", str(hp), "--run-dir", str(Path(d) / "run"),
+        r = train_module.main(["--hyperparams", str(hp), "--run-dir", str(Path(d) / "run"),
                     "--no-progress-bar", "--final-eval-episodes", "2", "--no-compare",
                     "--eval-freq", "0", "--no-tensorboard", "--verbose", "0"])
         return f"{r.num_timesteps}"

@@ -193,11 +193,11 @@ def test_no_writable_folder_at_all_turns_caching_off(tmp_path: Path) -> None:
     code = ("import warnings; warnings.simplefilter('always')\n"
             f"import tempfile; tempfile.tempdir = {str(notdir)!r}\n"
             "from kkgym import _jit\n"
-            "from kkgym.physics import kernel as K\n"
+            "from kkgym.physics import kernel\n"
             "import numpy as np\n"
             "from kkgym.physics.params import TorusParams\n"
             "y = np.zeros(13); y[6] = 1.0; y[12] = 1.0\n"
-            "print(_jit.cache_folder(), K.clearance(y, TorusParams().pack()))\n")
+            "print(_jit.cache_folder(), kernel.clearance(y, TorusParams().pack()))\n")
     env = {k: v for k, v in os.environ.items()
            if k not in ("KKGYM_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
     env.update(HOME=str(notdir), TMPDIR=str(notdir), PYTHONPATH=str(ROOT),
@@ -325,11 +325,11 @@ import sys
 import gymnasium as gym, numpy as np
 import kkgym
 from kkgym import _jit
-from kkgym.envs import integrators as I
+from kkgym.envs import integrators
 out = []
 for make, n, vector in ((gym.make, None, False), (gym.make_vec, 8, True)):
     env = make("FallingTorus-v0") if n is None else make("FallingTorus-v0", num_envs=n)
-    fn = I.function(I.Integrator("paper-fixed", vector))
+    fn = integrators.function(integrators.Integrator("paper-fixed", vector))
     out.append(_jit._AHEAD.get(fn, (0, None))[1] is not None)
     if sys.argv[1] == "step":
         env.reset(seed=0)

@@ -16,12 +16,12 @@ import logging, sys
 import numpy as np
 {setup}
 from kkgym import _jit
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.physics.params import TorusParams
 y = np.zeros(13); y[6] = 1.0; y[12] = 1.0
 p = TorusParams().pack()
-K.clearance(y, p)
-K.clearance(y, p)
+kernel.clearance(y, p)
+kernel.clearance(y, p)
 print(_jit.cache_folder())
 """
 

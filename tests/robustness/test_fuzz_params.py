@@ -21,8 +21,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import kkgym  # noqa: F401  (registers the ids)
-from kkgym.physics import InertiaModel, MemoryMode, TorqueModel, TorusParams
-from kkgym.physics import kernel as K
+from kkgym.physics import InertiaModel, MemoryMode, TorqueModel, TorusParams, kernel
 from kkgym.physics.params import EPS_MAX_T3
 from kkgym.physics.table import GXY_RANGE
 
@@ -100,11 +99,11 @@ def test_every_valid_torus_runs_whole_episodes_with_finite_bounded_output(
     # A NUMERICAL_ERROR is the integrator refusing a stiff torus, and only that: it happens exactly
     # when the viscous decay alone needs more RK4 steps per substep than MAX_SUBDIVISION (a
     # millimetre torus in a viscous fluid), and never when it needs a quarter of them or fewer.
-    k_damp = (params.omega1 + params.omega3) * env.unwrapped.config.h / K.STEP_DECAY
+    k_damp = (params.omega1 + params.omega3) * env.unwrapped.config.h / kernel.STEP_DECAY
     event("numerical error" if "numerical_error" in info else "landed" if term else "time limit")
-    if k_damp > K.MAX_SUBDIVISION:
+    if k_damp > kernel.MAX_SUBDIVISION:
         assert n == 1 and trunc and info["numerical_error"]
-    if k_damp <= K.MAX_SUBDIVISION / 4:
+    if k_damp <= kernel.MAX_SUBDIVISION / 4:
         assert "numerical_error" not in info, (k_damp, params)
 
 

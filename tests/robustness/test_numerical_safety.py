@@ -15,9 +15,8 @@ from gymnasium.vector import AutoresetMode
 import kkgym  # noqa: F401  (registers the ids)
 from kkgym.envs import FallingTorusEnv, FallingTorusVectorEnv
 from kkgym.envs.config import NOISE_CLIP
-from kkgym.physics import TorusParams, make_state, simulate
+from kkgym.physics import TorusParams, kernel, make_state, simulate
 from kkgym.physics import closed_form as cf
-from kkgym.physics import kernel as K
 from kkgym.physics.state import N_STATE
 
 ZERO = np.zeros(3, dtype=np.float32)
@@ -73,10 +72,10 @@ def test_very_fast_spin_is_integrated_accurately_in_the_env() -> None:
     with np.errstate(all="ignore"):
         for i in range(120):
             t = i * h
-            k1 = K.rhs_py(t, y, p, u)
-            k2 = K.rhs_py(t + h / 2, y + h / 2 * k1, p, u)
-            k3 = K.rhs_py(t + h / 2, y + h / 2 * k2, p, u)
-            k4 = K.rhs_py(t + h, y + h * k3, p, u)
+            k1 = kernel.rhs_py(t, y, p, u)
+            k2 = kernel.rhs_py(t + h / 2, y + h / 2 * k1, p, u)
+            k3 = kernel.rhs_py(t + h / 2, y + h / 2 * k2, p, u)
+            k4 = kernel.rhs_py(t + h, y + h * k3, p, u)
             y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     assert not np.all(np.isfinite(y)) or np.linalg.norm(y[3:5]) > 1e3 * math.hypot(*w0[:2])
 
@@ -238,7 +237,7 @@ TUMBLING = make_state(velocity=(0.01, -0.02, -0.1), omega=(0.3, -0.2, 2.0),
 
 
 @pytest.mark.parametrize("component", range(N_STATE))
-@pytest.mark.parametrize("advance", [K.advance, K.advance_parallel], ids=["serial", "parallel"])
+@pytest.mark.parametrize("advance", [kernel.advance, kernel.advance_parallel], ids=["serial", "parallel"])
 def test_non_finite_state_on_entry_gives_numerical_error_and_no_new_nan(component: int,
                                                                          advance: Any) -> None:
     for bad in (np.nan, np.inf, -np.inf):
@@ -246,29 +245,29 @@ def test_non_finite_state_on_entry_gives_numerical_error_and_no_new_nan(componen
         b[0, component] = bad
         before = b.copy()
         advance(b, 1 / 120, 3, True)
-        assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+        assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
         # The row is left exactly as it came in: no NaN is written anywhere else.
-        assert np.array_equal(b[0, :K.B_STATUS], before[0, :K.B_STATUS], equal_nan=True)
+        assert np.array_equal(b[0, :kernel.B_STATUS], before[0, :kernel.B_STATUS], equal_nan=True)
         assert np.isnan(b[0]).sum() == np.isnan(before[0]).sum()
-        assert b[1, K.B_STATUS] == K.FLYING and np.all(np.isfinite(b[1]))
+        assert b[1, kernel.B_STATUS] == kernel.FLYING and np.all(np.isfinite(b[1]))
         advance(b, 1 / 120, 3, True)  # and it stays frozen
-        assert np.array_equal(b[0, :K.B_STATUS], before[0, :K.B_STATUS], equal_nan=True)
+        assert np.array_equal(b[0, :kernel.B_STATUS], before[0, :kernel.B_STATUS], equal_nan=True)
 
 
 def test_non_finite_torque_on_entry_gives_numerical_error_with_the_state_kept() -> None:
     for bad in (np.nan, np.inf):
         b = simulate.make_buffer(TorusParams(), TUMBLING, torque=(0.0, bad, 0.0))
         before = b.copy()
-        K.advance(b, 1 / 120, 3, True)
-        assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+        kernel.advance(b, 1 / 120, 3, True)
+        assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
         assert np.array_equal(b[0, :N_STATE], before[0, :N_STATE])
 
 
 def test_non_finite_time_on_entry_gives_numerical_error() -> None:
     b = simulate.make_buffer(TorusParams(), TUMBLING)
-    b[0, K.B_T] = np.nan
-    K.advance(b, 1 / 120, 3, True)
-    assert b[0, K.B_STATUS] == K.NUMERICAL_ERROR
+    b[0, kernel.B_T] = np.nan
+    kernel.advance(b, 1 / 120, 3, True)
+    assert b[0, kernel.B_STATUS] == kernel.NUMERICAL_ERROR
 
 
 def test_env_never_returns_nan_even_from_a_corrupted_state() -> None:

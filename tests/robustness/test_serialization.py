@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode
 
 import kkgym  # noqa: F401  (registers the ids)
 from kkgym.envs import FallingTorusVectorEnv
-from kkgym.physics import kernel as K
+from kkgym.physics import kernel
 from kkgym.sb3 import FallingTorusSB3VecEnv
 
 PICKLERS = {
@@ -105,7 +105,7 @@ def test_vector_env_round_trip_mid_episode_steps_identically(num_envs: int, mode
     run_vector(env, rng.uniform(-1, 1, (60, num_envs, 3)).astype(np.float32))
     clone = loads(dumps(env))
     # The step's scratch is made anew in the copy, on a cache line (kernel.new_workspace).
-    assert all(e._engine.batch.ws.ctypes.data % K.CACHE_LINE == 0 for e in (env, clone))
+    assert all(e._engine.batch.ws.ctypes.data % kernel.CACHE_LINE == 0 for e in (env, clone))
     acts = rng.uniform(-1, 1, (150, num_envs, 3)).astype(np.float32)
     assert same(run_vector(env, acts), run_vector(clone, acts))
     # Both keep going after an unseeded reset too.
