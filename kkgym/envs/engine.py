@@ -108,12 +108,6 @@ def torus_kind(params: TorusParams) -> str:
     return kernel.kind_of(params.model.value, params.memory is MemoryMode.ELAPSED)
 
 
-def numba_threads() -> int:
-    import numba
-
-    return int(numba.get_num_threads())
-
-
 class Engine:
     """N episodes stepped together. All arrays are owned here and updated in place.
 
