@@ -225,15 +225,14 @@ ROWS: dict[str, Rows] = {m.name: _rows_of(m, STEPS[m.name]) for m in MODELS}
 
 
 def _by_model(models: tuple[ModelEntry, ...]) -> Callable[..., None]:
-    """``advance_row`` over rows of ``models``: the first model's (its ``api`` row integrator) for
-    rows whose packed P.MODEL is its code, the rest's for the others (the last takes every other
-    value); with the two models of the registry, one test of P.MODEL."""
+    """``advance_row`` over rows of ``models`` (compiled): the first model's (its ``api`` row
+    integrator) for rows whose packed P.MODEL is its code, the rest's for the others (the last
+    takes every other value); with the two models of the registry, one test of P.MODEL."""
     first = ROWS[models[0].name].api
     if len(models) == 1:
         return first
     code = models[0].code
     rest = _by_model(models[1:])
-    rest = rest if len(models) == 2 else jit_rows(rest)
 
     def advance_row(b: NDArray[np.float64], i: int, h: float, nsub: int, land: bool) -> None:
         """Advance row i of a batch buffer in place by nsub substeps of h, or until contact (any
@@ -243,7 +242,7 @@ def _by_model(models: tuple[ModelEntry, ...]) -> Callable[..., None]:
         else:
             first(b, i, h, nsub, land)
 
-    return advance_row
+    return jit_rows(advance_row)
 
 
-advance_row = jit_rows(_by_model(MODELS))
+advance_row = _by_model(MODELS)
