@@ -36,12 +36,14 @@ How to add a model variant (one module + one registry entry):
    Any parameters of its own go into kkgym.physics.params (P, TorusParams and its pack).
 2. Add its value to kkgym.physics.params.Model, and have ``TorusParams.pack`` write its code (its
    position in MODELS) into P.MODEL.
-3. Append its ``ModelEntry`` to ``MODELS`` in ``models/__init__.py``. That builds its RK4 steps, its
+3. Append its ``ModelEntry`` to ``MODELS`` in ``models/__init__.py`` (``load_params_all`` as its
+   loader if it reads parameters past the paper model's 17). That builds its RK4 steps, its
    row integrators, its kind of ``INTEGRATORS`` (its name: the envs then compile for it, through
    ``kind_of``) and its branch of :func:`advance_row` and :func:`rhs`. Its rows take the scalar
    path (the block path is the paper model's).
-4. Where the envs depend on the model (``EnvConfig.observation_bounds``), give it its bounds; and
-   test it as tests/physics/test_kirchhoff.py does the Kirchhoff model.
+4. The envs' observation bounds: ``EnvConfig.reachable`` gives every model but the paper's the
+   Kirchhoff model's energy bound (``_kirchhoff_bounds``); make sure it holds for the new model, or
+   give it its own. Test it as tests/physics/test_kirchhoff.py tests the Kirchhoff model.
 
 Parameter vectors are :meth:`kkgym.physics.params.TorusParams.pack` rows, indices in
 :class:`kkgym.physics.params.P`; state indices are :class:`kkgym.physics.state.S`.
