@@ -37,7 +37,6 @@ from kkgym.regimes import (
     format_confusion,
     make_labelled_set,
 )
-from kkgym.regimes import synthetic as S
 
 HELD_OUT_FRACTION = 0.3
 TARGET_ACCURACY = 0.95
@@ -184,14 +183,14 @@ def main(argv: list[str] | None = None) -> int:
         for r in sorted({a for a, _ in simulated}, key=lambda r: r.value):
             got = [b.value for a, b in simulated if a is r]
             print(f"  {r.value:10s}: " + ", ".join(f"{v} {got.count(v)}" for v in sorted(set(got))))
-    print(f"paths of issue 14 (3 seeds each), whole record after the {S.FAILURE_TRANSIENT:g} s "
+    print(f"paths of issue 14 (3 seeds each), whole record after the {synthetic.FAILURE_TRANSIENT:g} s "
           f"transient -> sustained:")
     chaotic = 0
-    for name, make in [*S.FAILURE_PATHS.items(), ("sustained chaos (reference)", S.sustained_chaos)]:
+    for name, make in [*synthetic.FAILURE_PATHS.items(), ("sustained chaos (reference)", synthetic.sustained_chaos)]:
         trajs = [make(np.random.default_rng(k)) for k in range(3)]
-        whole = [classify(t.window(S.FAILURE_TRANSIENT)).regime.value for t in trajs]
-        sus = [classify_sustained(t, transient=S.FAILURE_TRANSIENT).regime for t in trajs]
-        if name in S.FAILURE_PATHS:
+        whole = [classify(t.window(synthetic.FAILURE_TRANSIENT)).regime.value for t in trajs]
+        sus = [classify_sustained(t, transient=synthetic.FAILURE_TRANSIENT).regime for t in trajs]
+        if name in synthetic.FAILURE_PATHS:
             chaotic += sum(r is Regime.CHAOTIC for r in sus)
         print(f"  {name:30s} {', '.join(whole):38s} -> {', '.join(r.value for r in sus)}")
     ok = ok and not wrong and chaotic == 0

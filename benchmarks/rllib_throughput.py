@@ -87,22 +87,22 @@ def rllib_throughput(num_env_runners: int, iterations: int) -> dict[str, float]:
     import torch
     from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 
-    from kkgym.training import rllib as R
+    from kkgym.training import rllib
 
     torch.set_num_threads(1)
-    hp = R.load_rllib_hyperparams(R.HYPERPARAMS_FILE, ENV)
-    config = R.build_config(ENV, hp, num_env_runners=num_env_runners,
+    hp = rllib.load_rllib_hyperparams(rllib.HYPERPARAMS_FILE, ENV)
+    config = rllib.build_config(ENV, hp, num_env_runners=num_env_runners,
                             num_envs_per_env_runner=TOTAL_ENVS // num_env_runners, seed=0)
     algo = config.build_algo()
     try:
         algo.train()  # warm-up
         rollout, training = [], []
-        steps_before = R._steps(algo.train())
+        steps_before = rllib._steps(algo.train())
         for _ in range(iterations):
             t0 = time.perf_counter()
             res = algo.train()
             wall = time.perf_counter() - t0
-            steps = R._steps(res)
+            steps = rllib._steps(res)
             n, steps_before = steps - steps_before, steps
             training.append(n / wall)
         # then the rollout alone, as PPO's training_step samples (RLlib's own sampling timer in

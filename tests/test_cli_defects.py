@@ -15,13 +15,12 @@ from pathlib import Path
 import pytest
 
 from kkgym import cli
-from kkgym.control import evaluate as E
-from kkgym.control import models as M
+from kkgym.control import evaluate, models
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "FallingTorus-v0"
-SAC_ZIP = M.PRETRAINED_DIR / "sac-FallingTorus-v0.zip"
-PPO_ZIP = M.PRETRAINED_DIR / "ppo-FallingTorus-v0.zip"
+SAC_ZIP = models.PRETRAINED_DIR / "sac-FallingTorus-v0.zip"
+PPO_ZIP = models.PRETRAINED_DIR / "ppo-FallingTorus-v0.zip"
 
 
 def _evaluation(out: Path) -> dict:
@@ -40,7 +39,7 @@ def zoo_export(tmp_path: Path) -> Path:
 
 def test_a_zoo_exported_ppo_scores_as_shipped(zoo_export: Path, tmp_path: Path) -> None:
     model = zoo_export / "ppo" / f"{ENV}_1" / f"{ENV}.zip"
-    assert M.vecnormalize_path_for(model) == zoo_export / "ppo" / f"{ENV}_1" / ENV / "vecnormalize.pkl"
+    assert models.vecnormalize_path_for(model) == zoo_export / "ppo" / f"{ENV}_1" / ENV / "vecnormalize.pkl"
     out = tmp_path / "ev"
     assert cli.main(["evaluate", ENV, "--policy", f"ppo:{model}", "--episodes", "8",
                      "--out", str(out)]) == 0
@@ -62,15 +61,16 @@ def test_a_model_trained_normalised_without_its_statistics_is_an_error(
     bare.parent.mkdir()
     shutil.copyfile(PPO_ZIP, bare)
     with pytest.raises(ValueError, match="its saved data holds the unnormalised observations"):
-        M.SB3Controller.load("ppo", bare)
+        models.SB3Controller.load("ppo", bare)
     # asked for explicitly, it loads without
-    assert M.SB3Controller.load("ppo", bare, vecnormalize=False).obs_normalizer is None
+    assert models.SB3Controller.load("ppo", bare, vecnormalize=False).obs_normalizer is None
     # a model trained without normalisation loads without statistics, as before
     shutil.copyfile(SAC_ZIP, bare.with_name("sac.zip"))
-    assert M.SB3Controller.load("sac", bare.with_name("sac.zip")).obs_normalizer is None
+    assert models.SB3Controller.load("sac", bare.with_name("sac.zip")).obs_normalizer is None
     # the export of a model trained without normalisation: its config.yml says normalize: false
     sac = zoo_export / "sac" / f"{ENV}_1" / f"{ENV}.zip"
-    assert M.normalization_record(sac) is None and M.SB3Controller.load("sac", sac).obs_normalizer is None
+    assert models.normalization_record(sac) is None
+    assert models.SB3Controller.load("sac", sac).obs_normalizer is None
 
 
 def test_the_zoos_own_config_and_other_models_of_the_experiment(zoo_export: Path) -> None:
@@ -83,23 +83,23 @@ def test_the_zoos_own_config_and_other_models_of_the_experiment(zoo_export: Path
                                       ("normalize", "{'norm_obs': True, 'norm_reward': True}")])
     (run / ENV / "config.yml").write_text(yaml.dump(config))
     assert "python/object/apply:collections.OrderedDict" in (run / ENV / "config.yml").read_text()
-    assert M.read_zoo_config(run / ENV / "config.yml") == dict(config)
+    assert models.read_zoo_config(run / ENV / "config.yml") == dict(config)
     best = run / "best_model.zip"
     shutil.copyfile(run / f"{ENV}.zip", best)
-    assert M.vecnormalize_path_for(best) == run / ENV / "vecnormalize.pkl"
+    assert models.vecnormalize_path_for(best) == run / ENV / "vecnormalize.pkl"
     (run / ENV / "vecnormalize.pkl").unlink()
-    assert "config.yml says normalize" in (M.normalization_record(best) or "")
+    assert "config.yml says normalize" in (models.normalization_record(best) or "")
     # any other Python tag is refused, not built
     (run / ENV / "config.yml").write_text("normalize: !!python/object/apply:os.getcwd []\n")
     with pytest.raises(yaml.YAMLError):
-        M.read_zoo_config(run / ENV / "config.yml")
+        models.read_zoo_config(run / ENV / "config.yml")
 
 
 # ----- the algorithm of PATH.zip ------------------------------------------------------------------
 def test_a_sac_zip_without_algo_is_read_as_sac(tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
-    assert M.detect_algo(SAC_ZIP) is M.Algo.SAC and M.detect_algo(PPO_ZIP) is M.Algo.PPO
-    assert M.detect_algo(M.PRETRAINED_DIR / "td3-FallingTorus-v0.zip") is M.Algo.TD3
+    assert models.detect_algo(SAC_ZIP) is models.Algo.SAC and models.detect_algo(PPO_ZIP) is models.Algo.PPO
+    assert models.detect_algo(models.PRETRAINED_DIR / "td3-FallingTorus-v0.zip") is models.Algo.TD3
     label, ctrl = cli.resolve_policy(str(SAC_ZIP), ENV)
     assert label == "sac:sac-FallingTorus-v0" and type(ctrl.model).__name__ == "SAC"
     out = tmp_path / "ev"
@@ -108,7 +108,7 @@ def test_a_sac_zip_without_algo_is_read_as_sac(tmp_path: Path) -> None:
     assert _evaluation(out)["summaries"][0]["controller"] == "sac:sac-FallingTorus-v0"
     # the wrong algorithm, asked for: a ValueError that says what to write, not a TypeError
     for call in (lambda: cli.resolve_policy(str(SAC_ZIP), ENV, algo="ppo"),
-                 lambda: E.make_controller(f"ppo:{SAC_ZIP}", ENV)):
+                 lambda: evaluate.make_controller(f"ppo:{SAC_ZIP}", ENV)):
         with pytest.raises(ValueError, match=r"holds a SAC model, not PPO: give it as sac:"):
             call()
     notsb3 = tmp_path / "x.zip"
@@ -119,29 +119,29 @@ def test_a_sac_zip_without_algo_is_read_as_sac(tmp_path: Path) -> None:
 
 # ----- seeds: held-out by default, defaults shown ------------------------------------------------
 def test_evaluation_defaults_to_the_held_out_seeds(tmp_path: Path) -> None:
-    assert E.README_SEED == 10_000
+    assert evaluate.README_SEED == 10_000
     assert cli.main(["evaluate", ENV, "--policy", "zero", "--episodes", "2",
                      "--out", str(tmp_path / "a")]) == 0
     ev = _evaluation(tmp_path / "a")
     assert ev["seed"] == 10_000 and [e["seed"] for e in ev["episodes_by_controller"]["zero"]] == [
         10_000, 10_001]
-    assert E.main(["--controllers", "zero", "--episodes", "2", "--out", str(tmp_path / "b")]) == 0
+    assert evaluate.main(["--controllers", "zero", "--episodes", "2", "--out", str(tmp_path / "b")]) == 0
     assert _evaluation(tmp_path / "b")["seed"] == 10_000
-    assert E.evaluate_controllers(["zero"], ENV, episodes=1).seed == 10_000
+    assert evaluate.evaluate_controllers(["zero"], ENV, episodes=1).seed == 10_000
     assert cli.main(["evaluate", ENV, "--policy", "zero", "--episodes", "1", "--seed", "3",
                      "--out", str(tmp_path / "c")]) == 0
     assert _evaluation(tmp_path / "c")["seed"] == 3
 
 
 def test_help_shows_the_defaults(capsys: pytest.CaptureFixture[str]) -> None:
-    for argv, main in ((["evaluate", "--help"], cli.main), (["--help"], E.main)):
+    for argv, main in ((["evaluate", "--help"], cli.main), (["--help"], evaluate.main)):
         with pytest.raises(SystemExit):
             main(argv)
         text = " ".join(capsys.readouterr().out.split())
         assert "(default: 10000)" in text, text
         assert "(default: 100)" in text or "(default 100" in text
     with pytest.raises(SystemExit):
-        E.main(["--help"])
+        evaluate.main(["--help"])
     out = capsys.readouterr().out
     assert out.startswith("usage: python -m kkgym.control.evaluate ")
     assert "(default: FallingTorus-v0)" in " ".join(out.split())
@@ -184,10 +184,10 @@ def test_a_users_module_id_is_accepted(tmp_path: Path, monkeypatch: pytest.Monke
     ev = _evaluation(out)
     assert ev["task"] == "my_torus_ids:MyHelical-v0"
     assert all(e["steps"] <= 40 for e in ev["episodes_by_controller"]["zero"])  # its own limit
-    assert E.main(["--task", "my_torus_ids:MyHelical-v0", "--controllers", "zero", "--episodes",
+    assert evaluate.main(["--task", "my_torus_ids:MyHelical-v0", "--controllers", "zero", "--episodes",
                    "1", "--out", str(tmp_path / "ev2")]) == 0
     with pytest.raises(ValueError, match="importing 'no_such_module_xyz'"):
-        E.evaluate_controllers(["zero"], "no_such_module_xyz:MyHelical-v0", episodes=1)
+        evaluate.evaluate_controllers(["zero"], "no_such_module_xyz:MyHelical-v0", episodes=1)
 
 
 # ----- a closed pipe -------------------------------------------------------------------------------

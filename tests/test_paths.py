@@ -138,9 +138,9 @@ def test_evaluate_help_names_its_own_module() -> None:
 # ----- sweeps ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("path", SWEEPS, ids=[p.name for p in SWEEPS])
 def test_every_shipped_sweep_file_loads_with_its_hyperparameters(path: Path) -> None:
-    from kkgym.training import sweep as S
+    from kkgym.training import sweep
 
-    spec = S.load_sweep(path)
+    spec = sweep.load_sweep(path)
     assert spec.env and spec.algo
     # the hyperparameter file it names, and its entry for the sweep's env
     hp = (path.parent / spec.hyperparams).resolve() if not Path(spec.hyperparams).is_absolute() \

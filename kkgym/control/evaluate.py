@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from kkgym.control import heuristics as H
+from kkgym.control import heuristics
 from kkgym.control.env_ids import check_env_id, env_construction, make_gym_vector_env
 from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller, parse_algo
 from kkgym.envs.tasks import task_for_env
@@ -450,20 +450,20 @@ def make_controller(spec: str, env_id: str, seed: int = 0,
             if not eq:
                 raise ValueError(f"controller {spec!r}: arguments are key=value, got {item!r}")
             kwargs[key.strip()] = _parse_value(value.strip())
-    h = H.Heuristic(name) if name in {x.value for x in H.Heuristic} else None
+    h = heuristics.Heuristic(name) if name in {x.value for x in heuristics.Heuristic} else None
     if h is None:
-        valid = ", ".join([x.value for x in H.Heuristic] + [f"{a.value}:PATH" for a in Algo]
+        valid = ", ".join([x.value for x in heuristics.Heuristic] + [f"{a.value}:PATH" for a in Algo]
                           + ["rllib:PATH"])
         raise ValueError(f"unknown controller {spec!r}; valid: {valid}")
-    if h is H.Heuristic.RANDOM:
+    if h is heuristics.Heuristic.RANDOM:
         kwargs.setdefault("seed", seed)
-    if h in (H.Heuristic.SINUSOIDAL, H.Heuristic.ROTATING, H.Heuristic.CHAOTIC,
-             H.Heuristic.ZIGZAG_TILT, H.Heuristic.SWING, H.Heuristic.CHAOTIC_TILT,
-             H.Heuristic.CHAOTIFYING_TILT):
+    if h in (heuristics.Heuristic.SINUSOIDAL, heuristics.Heuristic.ROTATING, heuristics.Heuristic.CHAOTIC,
+             heuristics.Heuristic.ZIGZAG_TILT, heuristics.Heuristic.SWING, heuristics.Heuristic.CHAOTIC_TILT,
+             heuristics.Heuristic.CHAOTIFYING_TILT):
         kw, _, _ = env_construction(env_id, env_kwargs)
         kwargs.setdefault("control_dt", float(kw.get("control_dt", 0.025)))
     try:
-        return H.make_heuristic(h, **kwargs)
+        return heuristics.make_heuristic(h, **kwargs)
     except TypeError as err:
         raise ValueError(f"controller {spec!r}: {err}") from None
 

@@ -14,16 +14,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
 
 import kkgym  # noqa: F401
-from kkgym.control import evaluate as E
-from kkgym.control import heuristics as H
+from kkgym.control import evaluate, heuristics
 
 
 def test_wilson_interval_known_values() -> None:
-    lo, hi = E.wilson_interval(95, 100)
+    lo, hi = evaluate.wilson_interval(95, 100)
     assert lo == pytest.approx(0.8882, abs=1e-4) and hi == pytest.approx(0.9785, abs=1e-4)
-    lo, hi = E.wilson_interval(0, 20)
+    lo, hi = evaluate.wilson_interval(0, 20)
     assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
-    assert E.wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert evaluate.wilson_interval(10, 10)[1] == pytest.approx(1.0)
 
 
 def _hand_wilson(k: int, n: int, z: float) -> tuple[float, float]:
@@ -41,26 +40,26 @@ def test_wilson_interval_is_scipys_and_the_same_as_the_hand_written_one() -> Non
     import json
 
     # every figure of the tables: the manifest's held-out evaluations (the README's tables) ...
-    manifest = json.loads((E.PRETRAINED_DIR / "manifest.json").read_text())
+    manifest = json.loads((evaluate.PRETRAINED_DIR / "manifest.json").read_text())
     for entry in manifest["policies"]:
         ev = entry["eval"]
         k = round(ev["success_rate"] * ev["episodes"])
-        assert E.wilson_interval(k, ev["episodes"]) == pytest.approx(ev["success_ci95"], abs=1e-12)
+        assert evaluate.wilson_interval(k, ev["episodes"]) == pytest.approx(ev["success_ci95"], abs=1e-12)
     # ... and every k of n up to 200, at 95 % and at z = 2.576 (test_pretrained's 99 %)
-    for z in (E.Z95, 2.576):
+    for z in (evaluate.Z95, 2.576):
         for n in (1, 2, 5, 30, 100, 200):
             for k in range(n + 1):
-                assert E.wilson_interval(k, n, z) == pytest.approx(_hand_wilson(k, n, z), abs=1e-12)
+                assert evaluate.wilson_interval(k, n, z) == pytest.approx(_hand_wilson(k, n, z), abs=1e-12)
     # edges: none and all succeed, no trials
-    assert E.wilson_interval(0, 200)[0] == 0.0 and E.wilson_interval(200, 200)[1] == 1.0
-    assert E.wilson_interval(0, 0) == (0.0, 1.0)
-    assert all(type(x) is float for x in E.wilson_interval(3, 7))
+    assert evaluate.wilson_interval(0, 200)[0] == 0.0 and evaluate.wilson_interval(200, 200)[1] == 1.0
+    assert evaluate.wilson_interval(0, 0) == (0.0, 1.0)
+    assert all(type(x) is float for x in evaluate.wilson_interval(3, 7))
 
 
 def test_vector_runner_equals_single_env_loop() -> None:
     """Episode k of the batched runner is the single env reset with seed + k, step for step."""
-    pd = H.PDLeveler()
-    eps = E.run_episodes(pd, "FallingTorus-v0", 4, seed=10, batch=2)
+    pd = heuristics.PDLeveler()
+    eps = evaluate.run_episodes(pd, "FallingTorus-v0", 4, seed=10, batch=2)
     env = gym.make("FallingTorus-v0")
     for e in eps:
         obs, _ = env.reset(seed=e.seed)
@@ -79,15 +78,15 @@ def test_vector_runner_equals_single_env_loop() -> None:
 
 
 def test_results_do_not_depend_on_the_batch_size() -> None:
-    ctrl = H.SinusoidalTorque(0.5, 1.0)  # open loop: the per-row clocks must restart on reuse
-    a = E.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=5)
-    b = E.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=2)
+    ctrl = heuristics.SinusoidalTorque(0.5, 1.0)  # open loop: the per-row clocks must restart on reuse
+    a = evaluate.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=5)
+    b = evaluate.run_episodes(ctrl, "FallingTorus-v0", 5, seed=3, batch=2)
     assert [x.index for x in a] == list(range(5))
     assert a == b
 
 
 def test_evaluate_controllers_writes_the_table(tmp_path: Path) -> None:
-    ev = E.evaluate_controllers(["zero", "pd:kp=10,kd=10"], "FallingTorus-v0", episodes=3, seed=0)
+    ev = evaluate.evaluate_controllers(["zero", "pd:kp=10,kd=10"], "FallingTorus-v0", episodes=3, seed=0)
     names = [s.controller for s in ev.summaries]
     assert names == ["zero", "pd:kp=10,kd=10"]
     md = ev.markdown()
@@ -103,7 +102,7 @@ def test_evaluate_controllers_writes_the_table(tmp_path: Path) -> None:
 
 
 def test_regime_tasks_report_the_lyapunov_exponent(tmp_path: Path) -> None:
-    ev = E.evaluate_controllers(["zero", "chaotifying_tilt"], "FallingTorusChaotic-v0",
+    ev = evaluate.evaluate_controllers(["zero", "chaotifying_tilt"], "FallingTorusChaotic-v0",
                                 episodes=3, seed=20_000, lyapunov_episodes=2)
     zero, chaos = ev.summaries
     assert zero.lyapunov_episodes == chaos.lyapunov_episodes == 2
@@ -123,15 +122,15 @@ def test_regime_tasks_report_the_lyapunov_exponent(tmp_path: Path) -> None:
     assert "lyapunov_ci95_low" in paths[2].read_text().splitlines()[0]
     assert "lyapunov_stderr" in paths[3].read_text().splitlines()[0]
     # land-flat: none by default, and no column
-    flat = E.evaluate_controllers(["zero"], "FallingTorus-v0", episodes=2, seed=0)
+    flat = evaluate.evaluate_controllers(["zero"], "FallingTorus-v0", episodes=2, seed=0)
     assert flat.summaries[0].lyapunov_episodes == 0 and "λ" not in flat.markdown()
     with pytest.raises(ValueError, match="lyapunov_episodes"):
-        E.evaluate_controllers(["zero"], "FallingTorusChaotic-v0", episodes=2,
+        evaluate.evaluate_controllers(["zero"], "FallingTorusChaotic-v0", episodes=2,
                                lyapunov_episodes=3)
 
 
-def _episode(regime: str, lam: float, se: float) -> E.Episode:
-    return E.Episode(index=0, seed=0, success=regime == "chaotic", landed=False, truncated=True,
+def _episode(regime: str, lam: float, se: float) -> evaluate.Episode:
+    return evaluate.Episode(index=0, seed=0, success=regime == "chaotic", landed=False, truncated=True,
                      steps=1200, episode_return=0.0, effort=0.0, regime=regime, lyapunov=lam,
                      lyapunov_stderr=se)
 
@@ -143,38 +142,38 @@ def test_chaos_counts_only_with_sensitive_dependence() -> None:
     assert not _episode("chaotic", 0.04, 0.001).sensitive
     # a controller induces chaos: chaotic in >= 90 %, median >= 0.05 /s, its 95 % interval > 0
     good = [_episode("chaotic", 0.3 + 0.01 * k, 0.05) for k in range(20)]
-    s = E.summarize("c", "FallingTorusChaotic-v0", good, 0)
+    s = evaluate.summarize("c", "FallingTorusChaotic-v0", good, 0)
     assert s.induces_chaos and s.chaos_confirmed_rate == 1.0
     insensitive = [_episode("chaotic", 0.01 * (k - 10), 0.01) for k in range(20)]
-    s = E.summarize("c", "FallingTorusChaotic-v0", insensitive, 0)
+    s = evaluate.summarize("c", "FallingTorusChaotic-v0", insensitive, 0)
     assert not s.induces_chaos and s.regimes == {"chaotic": 1.0}
     mixed = good[:17] + [_episode("helical", 0.3, 0.05)] * 3
-    assert not E.summarize("c", "FallingTorusChaotic-v0", mixed, 0).induces_chaos
+    assert not evaluate.summarize("c", "FallingTorusChaotic-v0", mixed, 0).induces_chaos
 
 
 def test_controller_specs() -> None:
-    assert isinstance(E.make_controller("pd:kp=5,kd=2", "FallingTorus-v0"), H.PDLeveler)
-    s = E.make_controller("sinusoidal:frequency_hz=3", "FallingTorus-v0",
+    assert isinstance(evaluate.make_controller("pd:kp=5,kd=2", "FallingTorus-v0"), heuristics.PDLeveler)
+    s = evaluate.make_controller("sinusoidal:frequency_hz=3", "FallingTorus-v0",
                           env_kwargs={"control_dt": 0.05})
-    assert isinstance(s, H.SinusoidalTorque) and s.control_dt == 0.05 and s.frequency_hz == 3
+    assert isinstance(s, heuristics.SinusoidalTorque) and s.control_dt == 0.05 and s.frequency_hz == 3
     with pytest.raises(ValueError, match="unknown controller"):
-        E.make_controller("lqr", "FallingTorus-v0")
+        evaluate.make_controller("lqr", "FallingTorus-v0")
     with pytest.raises(ValueError, match="does not exist"):
-        E.make_controller("ppo:/nonexistent/model.zip", "FallingTorus-v0")
+        evaluate.make_controller("ppo:/nonexistent/model.zip", "FallingTorus-v0")
     with pytest.raises(ValueError, match="not registered"):
-        E.evaluate_controllers(["zero"], "NoSuchTask-v0", episodes=1)
-    assert E.controller_label("ppo:runs/abc/model.zip") == "ppo:abc"
-    assert E.controller_label("ppo:runs/abc/best_model.zip") == "ppo:abc/best"
+        evaluate.evaluate_controllers(["zero"], "NoSuchTask-v0", episodes=1)
+    assert evaluate.controller_label("ppo:runs/abc/model.zip") == "ppo:abc"
+    assert evaluate.controller_label("ppo:runs/abc/best_model.zip") == "ppo:abc/best"
     # Short names that would collide fall back to the specs, so no row replaces another.
     specs = ["ppo:a/run/model.zip", "ppo:b/run/model.zip", "ppo:a/run/best_model.zip", "pd"]
-    assert E.controller_labels(specs) == [*specs[:2], "ppo:run/best", "pd"]
+    assert evaluate.controller_labels(specs) == [*specs[:2], "ppo:run/best", "pd"]
 
 
 def test_readme_markers(tmp_path: Path) -> None:
-    text = f"# T\n\nbefore\n{E.README_START}\nold table\n{E.README_END}\nafter\n"
-    new = E.replace_between_markers(text, "| new |")
-    assert new == f"# T\n\nbefore\n{E.README_START}\n| new |\n{E.README_END}\nafter\n"
-    assert E.replace_between_markers("no markers here", "x") is None
+    text = f"# T\n\nbefore\n{evaluate.README_START}\nold table\n{evaluate.README_END}\nafter\n"
+    new = evaluate.replace_between_markers(text, "| new |")
+    assert new == f"# T\n\nbefore\n{evaluate.README_START}\n| new |\n{evaluate.README_END}\nafter\n"
+    assert evaluate.replace_between_markers("no markers here", "x") is None
 
 
 def test_learning_curve_from_monitor_files(tmp_path: Path) -> None:
@@ -184,11 +183,11 @@ def test_learning_curve_from_monitor_files(tmp_path: Path) -> None:
         rows = "".join(f"{r},{250},{i},{r > 0}\n" for i, r in enumerate([-5.0, 1.0, 9.0]))
         (mon / f"train_{start:010d}.monitor.csv").write_text(
             '#{"t_start": 0, "env_id": "x"}\nr,l,t,is_success\n' + rows)
-    c = E.load_learning_curve(tmp_path)
+    c = evaluate.load_learning_curve(tmp_path)
     np.testing.assert_array_equal(c["timesteps"], [250, 500, 750, 1250, 1500, 1750])
     np.testing.assert_array_equal(c["success"], [0, 1, 1, 0, 1, 1])
     pytest.importorskip("matplotlib")
-    png = E.plot_learning_curve(tmp_path)
+    png = evaluate.plot_learning_curve(tmp_path)
     assert png.name == "learning_curve.png" and png.stat().st_size > 1000
     with pytest.raises(ValueError, match="no monitor files"):
-        E.load_learning_curve(tmp_path / "monitor" / "nothing")
+        evaluate.load_learning_curve(tmp_path / "monitor" / "nothing")

@@ -13,20 +13,20 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: agents/ is not installed
 
 import kkgym  # noqa: F401
-from kkgym.control import heuristics as H
+from kkgym.control import heuristics
 
 ALL = [
-    H.ZeroTorque(),
-    H.RandomTorque(seed=0),
-    H.PDLeveler(),
-    H.SinusoidalTorque(0.5, 2.0, H.Axis.AXIS_2),
-    H.RotatingTorque(0.8, 1.0),
-    H.ChaoticTorque(1.0, seed=1),
-    H.ChaoticTorque(1.0, seed=1, source=H.ChaosSource.LOGISTIC),
-    H.ZigzagTilt(),
-    H.SwingOscillator(),
-    H.ChaoticTilt(seed=1),
-    H.ChaotifyingTilt(),
+    heuristics.ZeroTorque(),
+    heuristics.RandomTorque(seed=0),
+    heuristics.PDLeveler(),
+    heuristics.SinusoidalTorque(0.5, 2.0, heuristics.Axis.AXIS_2),
+    heuristics.RotatingTorque(0.8, 1.0),
+    heuristics.ChaoticTorque(1.0, seed=1),
+    heuristics.ChaoticTorque(1.0, seed=1, source=heuristics.ChaosSource.LOGISTIC),
+    heuristics.ZigzagTilt(),
+    heuristics.SwingOscillator(),
+    heuristics.ChaoticTilt(seed=1),
+    heuristics.ChaotifyingTilt(),
 ]
 
 
@@ -36,7 +36,7 @@ def _obs(n: int, seed: int = 0) -> np.ndarray:
 
 
 @pytest.mark.parametrize("ctrl", ALL, ids=lambda c: type(c).__name__)
-def test_predict_single_and_batch(ctrl: H.Controller) -> None:
+def test_predict_single_and_batch(ctrl: heuristics.Controller) -> None:
     obs = _obs(5)
     a1, s1 = ctrl.predict(obs[0])
     assert a1.shape == (3,) and a1.dtype == np.float32
@@ -44,29 +44,29 @@ def test_predict_single_and_batch(ctrl: H.Controller) -> None:
                           deterministic=True)
     assert ab.shape == (5, 3) and ab.dtype == np.float32
     assert np.all(np.abs(ab) <= 1.0) and np.all(np.abs(a1) <= 1.0)
-    if isinstance(ctrl, H.ChaoticTilt):  # the state is each env's Lorenz point
+    if isinstance(ctrl, heuristics.ChaoticTilt):  # the state is each env's Lorenz point
         assert sb.shape == (5, 3) and s1.shape == (1, 3)
-    elif isinstance(ctrl, (H.OpenLoopTorque, H.TiltTracker)):
+    elif isinstance(ctrl, (heuristics.OpenLoopTorque, heuristics.TiltTracker)):
         assert np.array_equal(sb, np.ones(5, dtype=np.int64))
         assert np.array_equal(s1, np.ones(1, dtype=np.int64))
     else:
         assert sb is None and s1 is None
     # the batch rows are the single predictions (not for the controllers that draw at random)
-    if not isinstance(ctrl, (H.RandomTorque, H.ChaoticTilt)):
+    if not isinstance(ctrl, (heuristics.RandomTorque, heuristics.ChaoticTilt)):
         np.testing.assert_array_equal(ctrl.predict(obs[3])[0], ab[3])
 
 
 def test_bad_shapes_raise() -> None:
     with pytest.raises(ValueError, match="shape"):
-        H.PDLeveler().predict(np.zeros(12))
+        heuristics.PDLeveler().predict(np.zeros(12))
     with pytest.raises(ValueError, match="state"):
-        H.SinusoidalTorque().predict(np.zeros((3, 13)), state=np.zeros(2, dtype=np.int64))
+        heuristics.SinusoidalTorque().predict(np.zeros((3, 13)), state=np.zeros(2, dtype=np.int64))
 
 
 def test_pd_torque_by_hand() -> None:
     """Tilted about body axis 1 (z_b = (0, sin t, cos t)): the torque is about -axis 1, saturated;
     upside down (z3 < 0) the sign flips, so the nearer face is brought down."""
-    pd = H.PDLeveler(kp=10.0, kd=0.0, spin_damping=0.0)
+    pd = heuristics.PDLeveler(kp=10.0, kd=0.0, spin_damping=0.0)
     obs = np.zeros((2, 13), dtype=np.float32)
     t = np.radians(3.0)
     obs[0, 6:9] = (0.0, np.sin(t), np.cos(t))
@@ -76,11 +76,11 @@ def test_pd_torque_by_hand() -> None:
     np.testing.assert_allclose(a[1], [10 * np.sin(t), 0, 0], rtol=1e-6)
     obs[:, 6:9] = (0.0, 0.0, 1.0)
     obs[:, 3:6] = (0.01, -0.02, 0.1)
-    a, _ = H.PDLeveler(kp=1.0, kd=2.0, spin_damping=3.0).predict(obs)
+    a, _ = heuristics.PDLeveler(kp=1.0, kd=2.0, spin_damping=3.0).predict(obs)
     np.testing.assert_allclose(a[0], [-0.02, 0.04, -0.3], rtol=1e-5)
 
 
-def _land(ctrl: H.Controller, seed: int, tilt_deg: float | None = None) -> dict:
+def _land(ctrl: heuristics.Controller, seed: int, tilt_deg: float | None = None) -> dict:
     env = gym.make("FallingTorus-v0")
     obs, _ = env.reset(seed=seed, options=None if tilt_deg is None else {"tilt_deg": tilt_deg})
     state, start = None, np.array([True])
@@ -94,14 +94,14 @@ def _land(ctrl: H.Controller, seed: int, tilt_deg: float | None = None) -> dict:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_pd_levels_a_tilted_torus(seed: int) -> None:
-    info = _land(H.PDLeveler(), seed, tilt_deg=60.0)
+    info = _land(heuristics.PDLeveler(), seed, tilt_deg=60.0)
     assert info["landed"] and info["success"], info
     assert info["tilt_at_landing_deg"] < 5.0
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_zero_torque_from_60_degrees_fails(seed: int) -> None:
-    info = _land(H.ZeroTorque(), seed, tilt_deg=60.0)
+    info = _land(heuristics.ZeroTorque(), seed, tilt_deg=60.0)
     assert info["landed"] and not info["success"]
     assert info["tilt_at_landing_deg"] > 20.0
 
@@ -109,11 +109,11 @@ def test_zero_torque_from_60_degrees_fails(seed: int) -> None:
 def test_pd_success_on_seeded_episodes() -> None:
     from kkgym.control.evaluate import run_episodes
 
-    eps = run_episodes(H.PDLeveler(), "FallingTorus-v0", 20, seed=0)
+    eps = run_episodes(heuristics.PDLeveler(), "FallingTorus-v0", 20, seed=0)
     assert sum(e.success for e in eps) >= 19
 
 
-def _sequence(ctrl: H.OpenLoopTorque, n: int, batch: int = 1) -> np.ndarray:
+def _sequence(ctrl: heuristics.OpenLoopTorque, n: int, batch: int = 1) -> np.ndarray:
     obs = np.zeros((batch, 13), dtype=np.float32)
     state, out = None, []
     for _ in range(n):
@@ -124,7 +124,8 @@ def _sequence(ctrl: H.OpenLoopTorque, n: int, batch: int = 1) -> np.ndarray:
 
 def test_sinusoid_has_the_stated_frequency() -> None:
     """f = 2 Hz at dt = 25 ms: period 20 steps, sign flip after 10, on the chosen axis only."""
-    s = H.SinusoidalTorque(amplitude=0.7, frequency_hz=2.0, axis=H.Axis.AXIS_2, control_dt=0.025)
+    s = heuristics.SinusoidalTorque(amplitude=0.7, frequency_hz=2.0, axis=heuristics.Axis.AXIS_2,
+                                    control_dt=0.025)
     a = _sequence(s, 100)[:, 0]
     np.testing.assert_allclose(a[20:], a[:-20], atol=1e-6)
     np.testing.assert_allclose(a[10:], -a[:-10], atol=1e-6)
@@ -136,7 +137,7 @@ def test_sinusoid_has_the_stated_frequency() -> None:
 
 
 def test_rotating_torque_turns_in_the_plane() -> None:
-    r = H.RotatingTorque(amplitude=0.5, frequency_hz=1.0, control_dt=0.025)  # 40 steps a turn
+    r = heuristics.RotatingTorque(amplitude=0.5, frequency_hz=1.0, control_dt=0.025)  # 40 steps a turn
     a = _sequence(r, 120)[:, 0]
     np.testing.assert_allclose(np.hypot(a[:, 0], a[:, 1]), 0.5, rtol=1e-6)
     assert np.all(a[:, 2] == 0.0)
@@ -146,11 +147,12 @@ def test_rotating_torque_turns_in_the_plane() -> None:
     np.testing.assert_allclose(a[10:, 1], a[:-10, 0], atol=1e-6)
 
 
-@pytest.mark.parametrize("ctrl", [H.SinusoidalTorque(1.0, 1.5), H.RotatingTorque(1.0, 0.7),
-                                  H.ChaoticTorque(1.0, seed=3),
-                                  H.ChaoticTorque(1.0, seed=3, source="logistic")],
-                         ids=lambda c: type(c).__name__ + getattr(c, "source", H.ChaosSource.LORENZ).value)
-def test_open_loop_respects_episode_start(ctrl: H.OpenLoopTorque) -> None:
+@pytest.mark.parametrize("ctrl", [heuristics.SinusoidalTorque(1.0, 1.5), heuristics.RotatingTorque(1.0, 0.7),
+                                  heuristics.ChaoticTorque(1.0, seed=3),
+                                  heuristics.ChaoticTorque(1.0, seed=3, source="logistic")],
+                         ids=lambda c: type(c).__name__ + getattr(
+                             c, "source", heuristics.ChaosSource.LORENZ).value)
+def test_open_loop_respects_episode_start(ctrl: heuristics.OpenLoopTorque) -> None:
     """Env 0 restarts at step 7 and replays the sequence from its start; env 1 carries on."""
     ref = _sequence(ctrl, 20)[:, 0]
     obs = np.zeros((2, 13), dtype=np.float32)
@@ -166,39 +168,39 @@ def test_open_loop_respects_episode_start(ctrl: H.OpenLoopTorque) -> None:
 
 
 def test_chaotic_torque_is_aperiodic_bounded_and_seeded() -> None:
-    for source in H.ChaosSource:
-        a = _sequence(H.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
+    for source in heuristics.ChaosSource:
+        a = _sequence(heuristics.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
         assert np.all(np.abs(a) <= 0.9 + 1e-12)
         assert a.std(axis=0).min() > 0.05  # it moves on every axis
         for p in range(1, 200):  # no exact period
             assert not np.allclose(a[p:], a[:-p], atol=1e-3)
-        b = _sequence(H.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
-        c = _sequence(H.ChaoticTorque(0.9, seed=1, source=source), 800)[:, 0]
+        b = _sequence(heuristics.ChaoticTorque(0.9, seed=0, source=source), 800)[:, 0]
+        c = _sequence(heuristics.ChaoticTorque(0.9, seed=1, source=source), 800)[:, 0]
         np.testing.assert_array_equal(a, b)
         assert not np.allclose(a, c)
 
 
 def test_random_torque_is_seeded() -> None:
     obs = np.zeros((4, 13), dtype=np.float32)
-    a = H.RandomTorque(seed=5).predict(obs)[0]
-    b = H.RandomTorque(seed=5).predict(obs)[0]
+    a = heuristics.RandomTorque(seed=5).predict(obs)[0]
+    b = heuristics.RandomTorque(seed=5).predict(obs)[0]
     np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(a, H.RandomTorque(seed=6).predict(obs)[0])
+    assert not np.array_equal(a, heuristics.RandomTorque(seed=6).predict(obs)[0])
 
 
 def test_make_heuristic_and_enums() -> None:
-    assert isinstance(H.make_heuristic("pd", kp=5.0), H.PDLeveler)
-    assert isinstance(H.make_heuristic(H.Heuristic.ROTATING), H.RotatingTorque)
+    assert isinstance(heuristics.make_heuristic("pd", kp=5.0), heuristics.PDLeveler)
+    assert isinstance(heuristics.make_heuristic(heuristics.Heuristic.ROTATING), heuristics.RotatingTorque)
     with pytest.raises(ValueError, match="unknown heuristic"):
-        H.make_heuristic("bang-bang")
+        heuristics.make_heuristic("bang-bang")
     with pytest.raises(ValueError, match="axis"):
-        H.SinusoidalTorque(axis=3)
+        heuristics.SinusoidalTorque(axis=3)
     with pytest.raises(ValueError, match="source"):
-        H.ChaoticTorque(source="henon")
+        heuristics.ChaoticTorque(source="henon")
     with pytest.raises(ValueError, match="control_dt"):
-        H.RotatingTorque(control_dt=0.0)
+        heuristics.RotatingTorque(control_dt=0.0)
     with pytest.raises(ValueError, match="amplitude"):
-        H.SinusoidalTorque(amplitude=2.0)
+        heuristics.SinusoidalTorque(amplitude=2.0)
 
 
 def test_world_frame_rotating_torque_turns_in_the_world() -> None:
@@ -209,7 +211,8 @@ def test_world_frame_rotating_torque_turns_in_the_world() -> None:
     R = q * np.sign(np.linalg.det(q))  # a proper rotation
     obs = np.zeros((1, 13), dtype=np.float32)
     obs[0, 6:9], obs[0, 9:12] = R[2], R[0]
-    r = H.RotatingTorque(amplitude=0.5, frequency_hz=0.1, control_dt=0.05, frame=H.Frame.WORLD)
+    r = heuristics.RotatingTorque(amplitude=0.5, frequency_hz=0.1, control_dt=0.05,
+                                  frame=heuristics.Frame.WORLD)
     state = None
     for k in range(30):
         a, state = r.predict(obs, state=state)
@@ -235,8 +238,8 @@ def _rotation_obs(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndar
 def test_tilt_tracker_with_a_level_target_is_the_pd_leveler() -> None:
     """h = 0 asks for a level torus: the law is PDLeveler's, term by term."""
     _, obs = _rotation_obs(np.random.default_rng(1), 50)
-    pd = H.PDLeveler(kp=4.0, kd=2.0, spin_damping=1.0)
-    zz = H.ZigzagTilt(amplitude_deg=0.0, kp=4.0, kd=2.0, spin_damping=1.0)
+    pd = heuristics.PDLeveler(kp=4.0, kd=2.0, spin_damping=1.0)
+    zz = heuristics.ZigzagTilt(amplitude_deg=0.0, kp=4.0, kd=2.0, spin_damping=1.0)
     np.testing.assert_allclose(zz.predict(obs)[0], pd.predict(obs)[0], atol=1e-6)
 
 
@@ -245,7 +248,7 @@ def test_zigzag_tilt_pushes_the_axis_toward_its_world_target() -> None:
     the target stays in the vertical plane at the given heading with the given amplitude."""
     rng = np.random.default_rng(2)
     R, obs = _rotation_obs(rng, 200)
-    c = H.ZigzagTilt(amplitude_deg=20.0, frequency_hz=0.25, heading_deg=30.0, kp=1.0, kd=0.0,
+    c = heuristics.ZigzagTilt(amplitude_deg=20.0, frequency_hz=0.25, heading_deg=30.0, kp=1.0, kd=0.0,
                      spin_damping=0.0, control_dt=0.1)
     steps = np.full(200, 7)  # t = 0.7 s
     h = c.target(steps, np.zeros(200, dtype=bool), obs)
@@ -265,10 +268,10 @@ def test_zigzag_tilt_pushes_the_axis_toward_its_world_target() -> None:
 def test_swing_oscillator_opposes_the_world_velocity_and_is_time_free() -> None:
     rng = np.random.default_rng(3)
     R, obs = _rotation_obs(rng, 100)
-    c = H.SwingOscillator(amplitude_deg=15.0, v0=0.01, heading_deg=90.0)
+    c = heuristics.SwingOscillator(amplitude_deg=15.0, v0=0.01, heading_deg=90.0)
     h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
     v_world = 0.25 * np.einsum("nij,nj->ni", R, obs[:, 0:3].astype(np.float64))
-    np.testing.assert_allclose(H.world_horizontal_velocity(obs) * 0.25, v_world[:, :2], atol=1e-6)
+    np.testing.assert_allclose(heuristics.world_horizontal_velocity(obs) * 0.25, v_world[:, :2], atol=1e-6)
     assert np.allclose(h[:, 0], 0.0, atol=1e-12)  # world y only
     assert np.all(np.sign(h[:, 1]) == -np.sign(v_world[:, 1]))
     assert np.abs(h).max() <= math.sin(math.radians(15.0)) + 1e-12
@@ -283,7 +286,7 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
     obs[:, 9] = 1.0
 
     def targets(seed: int, n: int = 1200, restart: int | None = None) -> np.ndarray:
-        c = H.ChaoticTilt(amplitude_deg=20.0, time_scale=1.5, seed=seed, control_dt=0.05)
+        c = heuristics.ChaoticTilt(amplitude_deg=20.0, time_scale=1.5, seed=seed, control_dt=0.05)
         state, out = None, []
         for k in range(n):
             start = np.array([k == restart, False]) if restart is not None else None
@@ -303,15 +306,15 @@ def test_chaotic_tilt_is_bounded_aperiodic_seeded_and_restarts() -> None:
     np.testing.assert_array_equal(b[:, 1], a[:300, 1])  # env 1 carries on
     assert not np.allclose(b[100:, 0], a[100:300, 0])  # env 0 restarted from a new point
     with pytest.raises(ValueError, match="state"):
-        H.ChaoticTilt().predict(obs, state=np.zeros((3, 3)))
+        heuristics.ChaoticTilt().predict(obs, state=np.zeros((3, 3)))
 
 
 def test_chaotifying_tilt_folds_the_measured_velocity_and_is_time_free() -> None:
     rng = np.random.default_rng(5)
     _, obs = _rotation_obs(rng, 100)
-    c = H.ChaotifyingTilt(amplitude_deg=14.0, epsilon=0.0075)
+    c = heuristics.ChaotifyingTilt(amplitude_deg=14.0, epsilon=0.0075)
     h = c.target(np.zeros(100, dtype=np.int64), np.zeros(100, dtype=bool), obs)
-    v = 0.25 * H.world_horizontal_velocity(obs)
+    v = 0.25 * heuristics.world_horizontal_velocity(obs)
     np.testing.assert_allclose(h, math.sin(math.radians(14.0)) * np.sin(v / 0.0075), rtol=1e-12)
     a1 = c.predict(obs, state=np.zeros(100, dtype=np.int64))[0]
     a2 = c.predict(obs, state=np.full(100, 700))[0]
@@ -327,9 +330,9 @@ def test_chaotification_is_sensitive_and_a_lorenz_target_is_not() -> None:
 
     env_id = "FallingTorusChaotic-v0"
     dt = gym.make(env_id).unwrapped.config.control_dt
-    chaotified = measure_lyapunov(H.ChaotifyingTilt(control_dt=dt), env_id, 3, seed=20_000)
+    chaotified = measure_lyapunov(heuristics.ChaotifyingTilt(control_dt=dt), env_id, 3, seed=20_000)
     assert all(r.exponent > 1.0 and r.positive for r in chaotified), chaotified
-    lorenz = measure_lyapunov(H.ChaoticTilt(control_dt=dt), env_id, 3, seed=20_000)
+    lorenz = measure_lyapunov(heuristics.ChaoticTilt(control_dt=dt), env_id, 3, seed=20_000)
     assert all(r.exponent < -0.3 for r in lorenz), [r.exponent for r in lorenz]
 
 
@@ -340,21 +343,21 @@ def test_the_pd_leveler_is_a_stable_fixed_point_from_any_reset_option() -> None:
     from kkgym.regimes import lyapunov_exponents
 
     env_id = "FallingTorusChaotic-v0"
-    res = lyapunov_exponents(H.PDLeveler(), lyapunov_env_factory(env_id), [0, 1],
+    res = lyapunov_exponents(heuristics.PDLeveler(), lyapunov_env_factory(env_id), [0, 1],
                              options={"tilt_deg": 20.0, "omega": (0.05, 0.0, 0.05)})
     assert all(r.exponent < -0.005 and r.duration > 50.0 for r in res), res
 
 
 @pytest.mark.parametrize(("make", "message"), [
-    (lambda: H.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
-    (lambda: H.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
-    (lambda: H.ZigzagTilt(control_dt=0.0), "control_dt"),
-    (lambda: H.SwingOscillator(v0=0.0), "v0"),
-    (lambda: H.SwingOscillator(kp=float("nan")), "kp"),
-    (lambda: H.ChaoticTilt(time_scale=0.0), "time_scale"),
-    (lambda: H.ChaoticTilt(seed=1.5), "seed"),
-    (lambda: H.ChaotifyingTilt(epsilon=0.0), "epsilon"),
-    (lambda: H.ChaotifyingTilt(amplitude_deg=-1.0), "amplitude_deg"),
+    (lambda: heuristics.ZigzagTilt(amplitude_deg=70.0), "amplitude_deg"),
+    (lambda: heuristics.ZigzagTilt(frequency_hz=-1.0), "frequency_hz"),
+    (lambda: heuristics.ZigzagTilt(control_dt=0.0), "control_dt"),
+    (lambda: heuristics.SwingOscillator(v0=0.0), "v0"),
+    (lambda: heuristics.SwingOscillator(kp=float("nan")), "kp"),
+    (lambda: heuristics.ChaoticTilt(time_scale=0.0), "time_scale"),
+    (lambda: heuristics.ChaoticTilt(seed=1.5), "seed"),
+    (lambda: heuristics.ChaotifyingTilt(epsilon=0.0), "epsilon"),
+    (lambda: heuristics.ChaotifyingTilt(amplitude_deg=-1.0), "amplitude_deg"),
 ])
 def test_closed_loop_inducers_reject_bad_arguments(make, message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=message):
@@ -384,18 +387,18 @@ def test_closed_loop_inducer_reaches_its_regime(env_id: str, spec: str, regime: 
 def test_zero_torque_rarely_gives_the_regime(env_id: str) -> None:
     from kkgym.control.evaluate import run_episodes, target_regime
 
-    eps = run_episodes(H.ZeroTorque(), env_id, 16, seed=20_000)
+    eps = run_episodes(heuristics.ZeroTorque(), env_id, 16, seed=20_000)
     assert sum(e.regime == target_regime(env_id) for e in eps) <= 1, [e.regime for e in eps]
 
 
-class _SteadyGlide(H.TiltTracker):
+class _SteadyGlide(heuristics.TiltTracker):
     """A steady oblique glide: the axis held 10 degrees from the vertical toward world x."""
 
     def target(self, steps, start, obs):  # type: ignore[no-untyped-def]
         return np.tile([math.sin(math.radians(10.0)), 0.0], (steps.shape[0], 1))
 
 
-def _returns(ctrl: H.Controller, env_id: str, n: int = 6,
+def _returns(ctrl: heuristics.Controller, env_id: str, n: int = 6,
              seed: int = 20_000) -> tuple[float, float, float]:
     """Mean episode return, mean return without the end-of-episode regime bonus, and the mean of
     the task's dense term alone (``reward_task``), on n episodes."""
@@ -416,15 +419,15 @@ def _returns(ctrl: H.Controller, env_id: str, n: int = 6,
     return float(total.mean()), float((total - bonus).mean()), float(task.mean())
 
 
-def _others(control_dt: float) -> dict[str, H.Controller]:
+def _others(control_dt: float) -> dict[str, heuristics.Controller]:
     return {
-        "zero": H.ZeroTorque(),
+        "zero": heuristics.ZeroTorque(),
         "steady glide": _SteadyGlide(control_dt=control_dt),
-        "zigzag_tilt": H.ZigzagTilt(control_dt=control_dt),
-        "swing": H.SwingOscillator(control_dt=control_dt),
-        "chaotic_tilt": H.ChaoticTilt(control_dt=control_dt),
-        "helical (rotating, world)": H.RotatingTorque(0.5, 0.1, control_dt, H.Frame.WORLD),
-        "body sinusoid": H.SinusoidalTorque(1.0, 0.5, control_dt=control_dt),
+        "zigzag_tilt": heuristics.ZigzagTilt(control_dt=control_dt),
+        "swing": heuristics.SwingOscillator(control_dt=control_dt),
+        "chaotic_tilt": heuristics.ChaoticTilt(control_dt=control_dt),
+        "helical (rotating, world)": heuristics.RotatingTorque(0.5, 0.1, control_dt, heuristics.Frame.WORLD),
+        "body sinusoid": heuristics.SinusoidalTorque(1.0, 0.5, control_dt=control_dt),
     }
 
 

@@ -7,11 +7,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from kkgym.control import evaluate as E
+from kkgym.control import evaluate
 from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller
 from kkgym.envs.tasks import get_task
 
-MANIFEST = E.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
+MANIFEST = evaluate.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
 #: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
 #: regime in 90 % for the regime tasks (issue #6). Every published regime policy has a bar here.
 SMALL_SET_TARGET = {"land_flat": 0.90, "zigzag": 0.80, "helical": 0.80, "chaotic": 0.80}
@@ -38,7 +38,7 @@ def test_published_regime_policies_record_whether_they_meet_the_target() -> None
         if p["env_id"] in gym.registry:
             from kkgym.control.heuristics import ZeroTorque
 
-            eps = E.run_episodes(ZeroTorque(), p["env_id"], 30, seed=E.README_SEED)
+            eps = evaluate.run_episodes(ZeroTorque(), p["env_id"], 30, seed=evaluate.README_SEED)
             assert sum(e.success for e in eps) <= 3, p["name"]
 
 
@@ -54,14 +54,14 @@ def test_pretrained_policy_meets_its_target(entry: dict) -> None:
     assert model.num_timesteps == entry["training_steps"]
     ctrl = SB3Controller.load(entry["algo"], model_path)
     assert (ctrl.obs_normalizer is not None) == (entry.get("vecnormalize") is not None)
-    eps = E.run_episodes(ctrl, entry["env_id"], 30, seed=E.README_SEED)
+    eps = evaluate.run_episodes(ctrl, entry["env_id"], 30, seed=evaluate.README_SEED)
     k = sum(e.success for e in eps)
     # the manifest's figure on 200 episodes is reproduced by the first 30 (a 99 % interval)
-    lo, hi = E.wilson_interval(k, len(eps), z=2.576)
+    lo, hi = evaluate.wilson_interval(k, len(eps), z=2.576)
     assert lo <= entry["eval"]["success_rate"] <= hi, (entry["name"], k)
     target = SMALL_SET_TARGET.get(entry["task"])
     if target is None:
         pytest.skip(f"no success target for task {entry['task']!r}")
     if entry["meets_target"]:
         assert k / len(eps) >= target, f"{entry['name']}: {k / len(eps):.0%} < {target:.0%}"
-    assert E.load_pretrained(entry["env_id"], entry["algo"]).name.startswith(entry["algo"])
+    assert evaluate.load_pretrained(entry["env_id"], entry["algo"]).name.startswith(entry["algo"])

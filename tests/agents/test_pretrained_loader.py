@@ -13,24 +13,24 @@ import numpy as np
 import pytest
 
 import kkgym  # noqa: F401
-import kkgym.pretrained as P
+import kkgym.pretrained as pretrained
 
 pytest.importorskip("stable_baselines3")
 
 
 def test_list_is_the_manifest_and_every_file_ships() -> None:
-    entries = json.loads(P.MANIFEST.read_text())["policies"]
-    policies = P.list()
+    entries = json.loads(pretrained.MANIFEST.read_text())["policies"]
+    policies = pretrained.list()
     assert [p.name for p in policies] == [e["name"] for e in entries]
     for p in policies:
         assert p.model.is_file() and p.card.is_file(), p.name
         assert p.vecnormalize is None or p.vecnormalize.is_file(), p.name
-        assert p.model.parent == P.FOLDER
+        assert p.model.parent == pretrained.FOLDER
         lo, hi = p.success_ci95  # the Wilson bounds, to rounding (a lower bound of 1.7e-18 at 0 %)
         assert -1e-12 <= lo <= p.success_rate + 1e-12 and p.success_rate <= hi + 1e-12 <= 1.0 + 2e-12, p.name
-    assert {p.algo for p in P.list("FallingTorus-v0")} >= {"ppo", "sac", "td3"}
-    assert all(p.env_id == "FallingTorusZigzag-v0" for p in P.list("FallingTorusZigzag-v0"))
-    assert [p.name for p in P.list(algo="SAC")] == ["sac-FallingTorus-v0"]
+    assert {p.algo for p in pretrained.list("FallingTorus-v0")} >= {"ppo", "sac", "td3"}
+    assert all(p.env_id == "FallingTorusZigzag-v0" for p in pretrained.list("FallingTorusZigzag-v0"))
+    assert [p.name for p in pretrained.list(algo="SAC")] == ["sac-FallingTorus-v0"]
 
 
 def test_load_normalises_observations_like_training() -> None:
@@ -40,11 +40,11 @@ def test_load_normalises_observations_like_training() -> None:
 
     from kkgym.control.models import load_vecnormalize_stats
 
-    policy = P.load("FallingTorus-v0", algo="ppo")
+    policy = pretrained.load("FallingTorus-v0", algo="ppo")
     assert policy.name == "ppo (pretrained)"
     env = gym.make("FallingTorus-v0")
     obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
-    p = P.find("FallingTorus-v0", "ppo")
+    p = pretrained.find("FallingTorus-v0", "ppo")
     assert p.vecnormalize is not None
     model = PPO.load(p.model, device="cpu")
     stats = load_vecnormalize_stats(p.vecnormalize)
@@ -60,7 +60,7 @@ def test_load_normalises_observations_like_training() -> None:
 
 def test_load_lands_flat() -> None:
     """One held-out episode of the shipped land-flat PPO lands within the success tilt."""
-    policy = P.load("FallingTorus-v0")
+    policy = pretrained.load("FallingTorus-v0")
     env = gym.make("FallingTorus-v0")
     obs, _ = env.reset(seed=10_000)
     while True:
@@ -75,12 +75,12 @@ def test_load_lands_flat() -> None:
                                               ("FallingTorus-v0", "dqn")])
 def test_unknown_pair_names_what_ships(env_id: str, algo: str) -> None:
     with pytest.raises(ValueError, match=r"no pretrained .*shipped: .*FallingTorus-v0 \(ppo\)"):
-        P.load(env_id, algo=algo)
+        pretrained.load(env_id, algo=algo)
 
 
 def test_shipped_cards_are_generated_from_the_manifest() -> None:
-    assert P.write_cards(check=True) == [], "run python -m kkgym.pretrained --cards"
-    for p in P.list():
+    assert pretrained.write_cards(check=True) == [], "run python -m kkgym.pretrained --cards"
+    for p in pretrained.list():
         text = p.card.read_text()
         lo, hi = p.success_ci95
         assert f"{100 * p.success_rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]" in text, p.name
@@ -93,21 +93,21 @@ def test_shipped_cards_are_generated_from_the_manifest() -> None:
 
 
 def test_card_check_sees_a_changed_manifest(tmp_path: Path) -> None:
-    shutil.copy(P.MANIFEST, tmp_path / "manifest.json")
-    written = P.write_cards(tmp_path)
-    assert len(written) == len(P.list()) and P.write_cards(tmp_path, check=True) == []
+    shutil.copy(pretrained.MANIFEST, tmp_path / "manifest.json")
+    written = pretrained.write_cards(tmp_path)
+    assert len(written) == len(pretrained.list()) and pretrained.write_cards(tmp_path, check=True) == []
     m = json.loads((tmp_path / "manifest.json").read_text())
     m["policies"][0]["eval"]["success_rate"] = 0.5
     (tmp_path / "manifest.json").write_text(json.dumps(m))
-    assert P.write_cards(tmp_path, check=True) == [tmp_path / f"{m['policies'][0]['name']}.md"]
+    assert pretrained.write_cards(tmp_path, check=True) == [tmp_path / f"{m['policies'][0]['name']}.md"]
 
 
 def test_train_command_reproduces_the_run_length() -> None:
     """A run longer than its hyperparameter file's n_timesteps gets --total-timesteps."""
-    zz = P.find("FallingTorusZigzag-v0").entry
+    zz = pretrained.find("FallingTorusZigzag-v0").entry
     assert zz["training_steps"] > zz["hyperparams"]["n_timesteps"]
-    assert P.train_command(zz).endswith(f"--total-timesteps {zz['training_steps']}")
-    assert "--total-timesteps" not in P.train_command(P.find("FallingTorus-v0").entry)
+    assert pretrained.train_command(zz).endswith(f"--total-timesteps {zz['training_steps']}")
+    assert "--total-timesteps" not in pretrained.train_command(pretrained.find("FallingTorus-v0").entry)
 
 
 
@@ -118,23 +118,23 @@ def test_train_command_repeats_a_best_selections_evaluations() -> None:
     from kkgym.training.sb3_trainer import Args
 
     defaults = Args()
-    assert (defaults.eval_freq, defaults.eval_episodes) == (P._TRAIN_EVAL_FREQ,
-                                                            P._TRAIN_EVAL_EPISODES)
-    entry = dict(P.find("FallingTorus-v0").entry)
+    assert (defaults.eval_freq, defaults.eval_episodes) == (pretrained._TRAIN_EVAL_FREQ,
+                                                            pretrained._TRAIN_EVAL_EPISODES)
+    entry = dict(pretrained.find("FallingTorus-v0").entry)
     entry["selected"] = {"run_total_steps": entry["training_steps"], "eval_freq": 50_000,
                          "eval_episodes": 32}
-    cmd = P.train_command(entry)
+    cmd = pretrained.train_command(entry)
     assert cmd.endswith("--eval-freq 50000") and "--eval-episodes" not in cmd
     entry["selected"] = {**entry["selected"], "eval_freq": 100_000, "eval_episodes": 16}
-    assert P.train_command(entry).endswith("--eval-episodes 16")
+    assert pretrained.train_command(entry).endswith("--eval-episodes 16")
 
 def test_corrupt_manifest_is_a_value_error(tmp_path: Path) -> None:
     (tmp_path / "manifest.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"manifest.*corrupt"):
-        P.manifest(tmp_path / "manifest.json")
+        pretrained.manifest(tmp_path / "manifest.json")
     (tmp_path / "manifest.json").write_text("{}")
     with pytest.raises(ValueError, match="no 'policies' list"):
-        P.manifest(tmp_path / "manifest.json")
+        pretrained.manifest(tmp_path / "manifest.json")
 
 
 def test_module_lists_and_checks() -> None:
@@ -143,4 +143,4 @@ def test_module_lists_and_checks() -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     out = subprocess.run([sys.executable, "-m", "kkgym.pretrained"], capture_output=True, text=True,
                          check=True)
-    assert len(out.stdout.splitlines()) == len(P.list())
+    assert len(out.stdout.splitlines()) == len(pretrained.list())

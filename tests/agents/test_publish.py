@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import kkgym.pretrained as P
+import kkgym.pretrained as pretrained
 from kkgym.training import publish
 
 EPISODES = 4
@@ -20,12 +20,12 @@ EPISODES = 4
 
 def _run_dir(tmp_path: Path, source: str = "sac-FallingTorus-v0", name: str = "newrun") -> Path:
     """A finished run folder as train.py leaves it, whose final model is a shipped archive."""
-    entry = P.find(*reversed(source.split("-", 1))).entry
+    entry = pretrained.find(*reversed(source.split("-", 1))).entry
     d = tmp_path / name
     d.mkdir()
-    shutil.copy(P.FOLDER / entry["model"], d / "model.zip")
+    shutil.copy(pretrained.FOLDER / entry["model"], d / "model.zip")
     if entry["vecnormalize"]:
-        shutil.copy(P.FOLDER / entry["vecnormalize"], d / "vecnormalize.pkl")
+        shutil.copy(pretrained.FOLDER / entry["vecnormalize"], d / "vecnormalize.pkl")
     (d / "args.json").write_text(json.dumps({
         "args": {"algo": entry["algo"], "env": entry["env_id"], "seed": 7},
         "resolved": {"n_envs": entry["n_envs"], "env_kwargs": {}},
@@ -39,7 +39,7 @@ def _run_dir(tmp_path: Path, source: str = "sac-FallingTorus-v0", name: str = "n
 def shipped(tmp_path: Path) -> Path:
     """A copy of the shipped folder to publish into."""
     dest = tmp_path / "pretrained"
-    shutil.copytree(P.FOLDER, dest, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    shutil.copytree(pretrained.FOLDER, dest, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
     return dest
 
 
@@ -65,8 +65,8 @@ def test_force_replaces_it_and_regenerates_its_card(tmp_path: Path, shipped: Pat
     assert entry["run"] == "newrun" and entry["eval"]["episodes"] == EPISODES
     m = json.loads((shipped / "manifest.json").read_text())
     names = [p["name"] for p in m["policies"]]
-    assert names.count("sac-FallingTorus-v0") == 1 and len(names) == len(P.list())
-    assert P.write_cards(shipped, check=True) == []
+    assert names.count("sac-FallingTorus-v0") == 1 and len(names) == len(pretrained.list())
+    assert pretrained.write_cards(shipped, check=True) == []
     assert "`newrun`" in (shipped / "sac-FallingTorus-v0.md").read_text()
 
 

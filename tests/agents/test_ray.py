@@ -25,9 +25,15 @@ pytest.importorskip("optuna")
 pytest.importorskip("stable_baselines3")
 
 from kkgym.control import models  # noqa: E402
-from kkgym.training import cluster, command, runs, sb3_trainer, zoo_format  # noqa: E402
-from kkgym.training import rllib as R  # noqa: E402
-from kkgym.training import sweep as S  # noqa: E402
+from kkgym.training import (  # noqa: E402
+    cluster,
+    command,
+    rllib,
+    runs,
+    sb3_trainer,
+    sweep,
+    zoo_format,
+)
 from kkgym.training.cluster import cluster_address, ray_session  # noqa: E402
 
 # One local Ray at a time: under `pytest -n 2 --dist loadfile` (make test) the file runs in one
@@ -61,7 +67,7 @@ def _sweep_file(tmp_path: Path, **over: Any) -> Path:
 
 # ----- without a cluster ------------------------------------------------------------------------------
 def test_sweep_file_errors_name_the_key(tmp_path: Path) -> None:
-    good = S.load_sweep(_sweep_file(tmp_path))
+    good = sweep.load_sweep(_sweep_file(tmp_path))
     assert good.num_samples == 2 and good.search_alg == "optuna" and not good.is_seed_sweep
     cases = {
         "metric": ("return", "metric"), "num_samples": (0, "num_samples"),
@@ -71,39 +77,39 @@ def test_sweep_file_errors_name_the_key(tmp_path: Path) -> None:
     }
     for key, (value, needle) in cases.items():
         with pytest.raises(ValueError, match=needle):
-            S.load_sweep(_sweep_file(tmp_path, **{key: value}))
+            sweep.load_sweep(_sweep_file(tmp_path, **{key: value}))
     with pytest.raises(ValueError, match="seed sweep"):
-        S.load_sweep(_sweep_file(tmp_path, seeds=3))  # seeds with a search space
+        sweep.load_sweep(_sweep_file(tmp_path, seeds=3))  # seeds with a search space
     with pytest.raises(ValueError, match="grid"):
-        S.load_sweep(_sweep_file(tmp_path, search={"gamma": {"grid": [0.9, 0.99]}}))
+        sweep.load_sweep(_sweep_file(tmp_path, search={"gamma": {"grid": [0.9, 0.99]}}))
     with pytest.raises(ValueError, match="train: unknown"):
-        S.load_sweep(_sweep_file(tmp_path, train={"algo": "sac"}))
+        sweep.load_sweep(_sweep_file(tmp_path, train={"algo": "sac"}))
 
 
 def test_policy_kwargs_keywords_are_set_and_others_kept_as_written() -> None:
     text = "dict(net_arch=[64, 64], activation_fn=nn.ReLU, log_std_init=-1.0)"
-    out = S.set_policy_kwargs(text, {"log_std_init": np.float64(-0.25), "ortho_init": False})
+    out = sweep.set_policy_kwargs(text, {"log_std_init": np.float64(-0.25), "ortho_init": False})
     value = zoo_format._eval_policy_kwargs(out)
     import torch.nn as nn
 
     assert value == {"net_arch": [64, 64], "activation_fn": nn.ReLU, "log_std_init": -0.25,
                      "ortho_init": False}
-    entry = S.apply_params({"policy_kwargs": text, "n_epochs": 5},
+    entry = sweep.apply_params({"policy_kwargs": text, "n_epochs": 5},
                            {"n_epochs": np.int64(7), "policy_kwargs.log_std_init": -2.0})
     assert entry["n_epochs"] == 7 and type(entry["n_epochs"]) is int
     assert "log_std_init=-2.0" in entry["policy_kwargs"]
     with pytest.raises(ValueError, match="dict"):
-        S.set_policy_kwargs("{'net_arch': [8]}", {"log_std_init": 0.0})
+        sweep.set_policy_kwargs("{'net_arch': [8]}", {"log_std_init": 0.0})
 
 
 def test_seed_statistics_is_the_student_t_interval() -> None:
-    s = S.seed_statistics([0.9, 1.0, 0.8, 0.95])
+    s = sweep.seed_statistics([0.9, 1.0, 0.8, 0.95])
     # by hand: mean 0.9125, sd 0.08539, t(0.975, 3) = 3.18245
     assert s["n"] == 4 and math.isclose(s["mean"], 0.9125)
     assert math.isclose(s["std"], 0.0853913, rel_tol=1e-5)
     half = 3.182446305 * 0.0853913 / 2.0
     assert np.allclose(s["ci95"], [0.9125 - half, 0.9125 + half], rtol=1e-5)
-    assert S.seed_statistics([1.0])["n"] == 1 and math.isnan(S.seed_statistics([1.0])["std"])
+    assert sweep.seed_statistics([1.0])["n"] == 1 and math.isnan(sweep.seed_statistics([1.0])["std"])
 
 
 def test_the_train_command_dispatches_the_other_modes(tmp_path: Path,
@@ -125,17 +131,17 @@ def test_shipped_sweeps_are_found_by_name_and_check_without_ray(
     """``kkgym sweep NAME`` finds a shipped file, whose ``hyperparams: ../hyperparams/ppo.yml``
     resolves against the file's folder from any working folder; --check starts no Ray."""
     monkeypatch.chdir(tmp_path)
-    assert set(S.shipped_sweeps()) >= {"ppo-land-flat", "ppo-land-flat-seeds"}
-    for name in S.shipped_sweeps():
-        spec = S.load_sweep(name)
+    assert set(sweep.shipped_sweeps()) >= {"ppo-land-flat", "ppo-land-flat-seeds"}
+    for name in sweep.shipped_sweeps():
+        spec = sweep.load_sweep(name)
         assert spec.hyperparams.resolve() == (zoo_format.HYPERPARAMS_DIR / "ppo.yml").resolve()
-        assert S.cli([name, "--check"]) == 0
+        assert sweep.cli([name, "--check"]) == 0
         out = capsys.readouterr().out
         assert out.startswith(f"sweep {name} (") and "ppo on FallingTorus-v0" in out
     assert not ray.is_initialized()
-    assert S.cli(["--seeds", "3", "ppo-land-flat", "--check"]) == 0  # a seed sweep of that file
+    assert sweep.cli(["--seeds", "3", "ppo-land-flat", "--check"]) == 0  # a seed sweep of that file
     assert "3 seeds (0..2)" in capsys.readouterr().out
-    assert S.cli(["no-such-sweep", "--check"]) == 2
+    assert sweep.cli(["no-such-sweep", "--check"]) == 2
     assert "ppo-land-flat" in capsys.readouterr().err  # names what ships
 
 
@@ -143,26 +149,26 @@ def test_a_grace_period_beyond_the_budget_is_a_clear_error_before_ray(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Issue 29, defect 3: ASHA's grace period above the trials' budget ended in Ray's
     ``AssertionError: grace_period must be <= max_t!`` after Ray had started."""
-    sweep = _sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 100_000})
+    sweep_file = _sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 100_000})
     with pytest.raises(ValueError, match=r"grace_period = 100000 .* budget of 1024 steps"):
-        S.load_sweep(sweep)
+        sweep.load_sweep(sweep_file)
     # the command line's budget counts too: the shipped file's 100k grace, 50k steps
-    assert S.cli(["ppo-land-flat", "--total-timesteps", "50000", "--check"]) == 2
+    assert sweep.cli(["ppo-land-flat", "--total-timesteps", "50000", "--check"]) == 2
     err = capsys.readouterr().err
     assert "grace_period = 100000" in err and "50000" in err
     assert not ray.is_initialized()
     with pytest.raises(ValueError, match="reduction_factor"):
-        S.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "reduction_factor": 1}))
-    S.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 1024}))  # = budget
+        sweep.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "reduction_factor": 1}))
+    sweep.load_sweep(_sweep_file(tmp_path, scheduler={"type": "asha", "grace_period": 1024}))  # = budget
     with pytest.raises(ValueError, match="train: total_timesteps must be an integer"):
-        S.load_sweep(_sweep_file(tmp_path, train={"total_timesteps": 1000.5}))
+        sweep.load_sweep(_sweep_file(tmp_path, train={"total_timesteps": 1000.5}))
 
 
 def test_a_trial_calls_the_run_with_a_dataclass(tmp_path: Path) -> None:
     """A trial's options are an Args built from the sweep file (no command line in between)."""
-    spec = S.load_sweep(_sweep_file(tmp_path, train={
+    spec = sweep.load_sweep(_sweep_file(tmp_path, train={
         "total_timesteps": 3e3, "eval_freq": 256, "env_kwargs": {"disturbance": 0.0}}))
-    args = S.trial_args({"seed": np.int64(4)}, {"train": spec.train, "algo": spec.algo,
+    args = sweep.trial_args({"seed": np.int64(4)}, {"train": spec.train, "algo": spec.algo,
                                                 "env": spec.env, "seed": spec.seed},
                         tmp_path / "run", tmp_path / "hp.yml")
     assert isinstance(args, sb3_trainer.Args)
@@ -187,7 +193,7 @@ def test_each_env_runner_gets_its_own_seeds_on_the_native_vector_env() -> None:
 
     from kkgym.envs.vector import FallingTorusVectorEnv
 
-    make = R.VectorEnvCreator(ENV)
+    make = rllib.VectorEnvCreator(ENV)
     envs = [make(EnvContext({"num_envs": 4}, worker_index=w)) for w in (1, 2)]
     assert all(isinstance(e.unwrapped, FallingTorusVectorEnv) for e in envs)
     assert not envs[0].unwrapped.parallel  # one CPU per runner: the serial step
@@ -214,8 +220,8 @@ def local_ray() -> Iterator[None]:
         ray.shutdown()
 
 
-def _run(tmp_path: Path, sweep: Path, *extra: str, **kw: Any) -> S.SweepResult:
-    return S.run_sweep([str(sweep), "--storage-path", str(tmp_path / "sweeps"), "--name", "s",
+def _run(tmp_path: Path, sweep: Path, *extra: str, **kw: Any) -> sweep.SweepResult:
+    return sweep.run_sweep([str(sweep), "--storage-path", str(tmp_path / "sweeps"), "--name", "s",
                         *extra], **kw)
 
 
@@ -319,12 +325,12 @@ class _InterruptOnce:
 
 def test_an_interrupted_sweep_resumes_from_the_trials_checkpoints(tmp_path: Path,
                                                                   local_ray: None) -> None:
-    sweep = _sweep_file(tmp_path)  # 1024 steps, a checkpoint every 256
+    sweep_file = _sweep_file(tmp_path)  # 1024 steps, a checkpoint every 256
     marker = tmp_path / "interrupted"
-    first = _run(tmp_path, sweep, callbacks=[_InterruptOnce(marker)])
+    first = _run(tmp_path, sweep_file, callbacks=[_InterruptOnce(marker)])
     assert marker.exists(), "no checkpointed result arrived"
     assert first.summary["finished"] < 2  # the Ctrl-C stopped the sweep before its end
-    second = _run(tmp_path, sweep, "--resume")
+    second = _run(tmp_path, sweep_file, "--resume")
     assert second.summary["trials"] == 2 and second.summary["finished"] == 2
     # the interrupted trial continued its train.py run (a second monitor session, started at a
     # checkpoint's step) instead of starting again
@@ -338,10 +344,10 @@ def test_an_interrupted_sweep_resumes_from_the_trials_checkpoints(tmp_path: Path
 
 
 def test_seed_sweep_reports_every_seed_and_an_interval(tmp_path: Path, local_ray: None) -> None:
-    sweep = _sweep_file(tmp_path, search={}, seeds=2,
+    sweep_file = _sweep_file(tmp_path, search={}, seeds=2,
                         train={"total_timesteps": 256, "eval_freq": 128, "eval_episodes": 2,
                                "final_eval_episodes": 8})
-    result = _run(tmp_path, sweep)
+    result = _run(tmp_path, sweep_file)
     assert sorted(t["seed"] for t in result.trials) == [0, 1]
     stats = result.summary["seeds"]
     assert stats["n"] == 2 and set(stats["per_seed"]) == {"0", "1"}
@@ -365,7 +371,7 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
         "training": {"train_batch_size_per_learner": 256, "minibatch_size": 128, "num_epochs": 1,
                      "lr": 1e-3, "use_kl_loss": False},
         "model": {"fcnet_hiddens": [8], "vf_share_layers": False, "free_log_std": True}}}))
-    res = R.main(["--hyperparams", str(hp), "--run-dir", str(tmp_path / "run"),
+    res = rllib.main(["--hyperparams", str(hp), "--run-dir", str(tmp_path / "run"),
                   "--eval-freq", "256", "--eval-episodes", "2", "--final-eval-episodes", "2",
                   "--no-compare", "--verbose", "0"])
     assert not res.interrupted and res.num_timesteps >= 512 and res.iterations >= 2
@@ -375,11 +381,11 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
     assert len(rows) == res.iterations + 1
     evals = json.loads((res.run_dir / "evaluations.json").read_text())
     assert [e["num_timesteps"] for e in evals] == sorted(e["num_timesteps"] for e in evals)
-    assert (res.run_dir / R.BEST_CHECKPOINT).is_dir()
+    assert (res.run_dir / rllib.BEST_CHECKPOINT).is_dir()
     assert res.evaluation is not None
     assert res.evaluation["summaries"][-1]["controller"] == "rllib ppo (this run)"
     # the policy answers predict() on one observation and on a batch, within the action bounds
-    ctrl = R.RLlibController.load(res.run_dir)
+    ctrl = rllib.RLlibController.load(res.run_dir)
     assert ctrl.obs_filter is not None
     obs = np.random.default_rng(0).normal(size=(5, 13)).astype(np.float32)
     a, state = ctrl.predict(obs)
@@ -391,4 +397,4 @@ def test_rllib_ppo_with_two_env_runners_trains_and_evaluates(tmp_path: Path,
     ev = evaluate_controllers(["pd", f"rllib:{res.run_dir}"], ENV, episodes=2, seed=3)
     assert [s.controller for s in ev.summaries] == ["pd", f"rllib:{res.run_dir.name}"]
     with pytest.raises(ValueError, match="not an RLlib algorithm checkpoint"):
-        R.RLlibController.load(tmp_path)
+        rllib.RLlibController.load(tmp_path)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kkgym.envs.layout import N_CFG, Cfg
-from kkgym.envs.tasks import chaotic as C
+from kkgym.envs.tasks import chaotic
 
 DT = 0.05  # the default control step
 A = 0.05  # m/s, a sizeable lateral velocity (0.2 v_scale)
@@ -25,13 +25,13 @@ def _dense(sig: Signal, duration: float = 60.0, skip: float = 10.0) -> float:
     cfg = np.zeros((1, N_CFG))
     cfg[0, Cfg.V_SCALE] = 0.25
     cfg[0, Cfg.DT] = DT
-    work = np.zeros((1, C.N_WORK))
+    work = np.zeros((1, chaotic.N_WORK))
     vx, vy = sig(0.0)
-    work[0, C.W.VMEAN], work[0, C.W.VMEAN + 1] = vx, vy
+    work[0, chaotic.Work.VMEAN], work[0, chaotic.Work.VMEAN + 1] = vx, vy
     out = []
     for k in range(1, int(duration / DT)):
         vx, vy = sig(k * DT)
-        out.append(C.dense(0, vx, vy, cfg, 1.0, work))
+        out.append(chaotic.dense(0, vx, vy, cfg, 1.0, work))
     return float(np.mean(out[int(skip / DT):]))
 
 
@@ -80,10 +80,10 @@ def test_periodic_paths_earn_about_nothing(name: str, gain: float) -> None:
 
 @pytest.mark.parametrize("gain", [1.0, 4.0])
 def test_broadband_path_earns_clearly_more_than_periodic_ones_and_rest(gain: float) -> None:
-    chaotic = _dense(_lorenz_signal(gain * A))
+    chaotic_reward = _dense(_lorenz_signal(gain * A))
     periodic = max(_dense(_scaled(s, gain)) for s in PERIODIC.values())
     assert _dense(lambda t: (0.0, 0.0)) == 0.0
-    assert chaotic > 5.0 * periodic, (chaotic, periodic)
+    assert chaotic_reward > 5.0 * periodic, (chaotic_reward, periodic)
 
 
 def test_small_motion_earns_little() -> None:
@@ -97,9 +97,9 @@ def test_reset_clears_the_spectrum() -> None:
     for _ in range(100):
         env.step(np.array([1.0, -1.0, 0.5], dtype=np.float32))
     work = env.unwrapped._engine.work
-    assert np.any(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC] != 0.0)
+    assert np.any(work[:, chaotic.Work.SPEC:chaotic.Work.SPEC + 2 * chaotic.N_SPEC] != 0.0)
     env.reset(seed=1)
-    np.testing.assert_array_equal(work[:, C.W.SPEC:C.W.SPEC + 2 * C.N_SPEC], 0.0)
+    np.testing.assert_array_equal(work[:, chaotic.Work.SPEC:chaotic.Work.SPEC + 2 * chaotic.N_SPEC], 0.0)
 
 
 def _episode_return(traj: object) -> tuple[float, float]:
@@ -113,8 +113,8 @@ def _episode_return(traj: object) -> tuple[float, float]:
     sig: Signal = lambda t: (float(v[round(t / DT), 0]), float(v[round(t / DT), 1]))  # noqa: E731
     duration = (len(v) - 1) * DT
     dense = _dense(sig, duration=duration, skip=0.0) * duration
-    chaotic = classify_sustained(traj, transient=5.0).regime is Regime.CHAOTIC  # type: ignore[arg-type]
-    bonus = RewardWeights("chaotic")["regime"] if chaotic else 0.0
+    is_chaotic = classify_sustained(traj, transient=5.0).regime is Regime.CHAOTIC  # type: ignore[arg-type]
+    bonus = RewardWeights("chaotic")["regime"] if is_chaotic else 0.0
     return dense + bonus, dense
 
 
@@ -125,16 +125,16 @@ def test_paths_of_issue_14_rank_below_sustained_chaos() -> None:
     less than a fifth of a sustained chaotic path's return, and less than a fifth of its dense
     part alone: the end bonus follows the sustained verdict, and none of them is broadband for
     long (issue 14, items 3 and 4)."""
-    from kkgym.regimes import synthetic as S
+    from kkgym.regimes import synthetic
 
-    chaos = [_episode_return(S.sustained_chaos(np.random.default_rng(k))) for k in range(2)]
+    chaos = [_episode_return(synthetic.sustained_chaos(np.random.default_rng(k))) for k in range(2)]
     ret_chaos, dense_chaos = min(r for r, _ in chaos), min(d for _, d in chaos)
     assert ret_chaos > 50.0
     # Item 4 names a chirp, a decaying oscillation ("transient then vertical fall") and a
     # quasi-periodic path; the chirp is also taken without decay, sweeping its one line over many
     # bins for the whole episode.
-    paths = {**S.FAILURE_PATHS,
-             "chirped spiral, no decay": lambda rng: S.chirped_decaying_spiral(rng, decay_s=None)}
+    paths = {**synthetic.FAILURE_PATHS,
+             "chirped spiral, no decay": lambda rng: synthetic.chirped_decaying_spiral(rng, decay_s=None)}
     for name, make in paths.items():
         ret, dense = _episode_return(make(np.random.default_rng(0)))
         assert ret < 0.2 * ret_chaos and dense < 0.2 * dense_chaos, (name, ret, dense, dense_chaos)

@@ -15,7 +15,7 @@ import pytest
 from scipy import stats
 
 import kkgym  # noqa: F401 (registers the ids)
-from kkgym.envs import noise as C
+from kkgym.envs import noise
 from kkgym.envs.layout import Cfg
 
 
@@ -24,7 +24,7 @@ def _draw(key: np.uint64, n: int) -> tuple[np.ndarray, np.uint64]:
     out = np.empty(n)
     c = np.uint64(0)
     for i in range(n):
-        out[i], c = C.normal_zig(key, c)
+        out[i], c = noise.normal_zig(key, c)
     return out, c
 
 
@@ -49,7 +49,7 @@ def test_ziggurat_moments(draws: np.ndarray) -> None:
     assert abs(stats.kurtosis(draws)) < 5 * math.sqrt(24.0) * se
 
 
-@pytest.mark.parametrize("x", [0.5, 1.0, 2.0, C.ZIGGURAT_R, 4.0])
+@pytest.mark.parametrize("x", [0.5, 1.0, 2.0, noise.ZIGGURAT_R, 4.0])
 def test_ziggurat_tail_fractions(draws: np.ndarray, x: float) -> None:
     # Beyond the ziggurat's base strip (R) the samples come from the separate tail method.
     p = 2.0 * stats.norm.sf(x)
@@ -75,10 +75,10 @@ def test_ziggurat_streams_of_different_keys_are_uncorrelated() -> None:
 
 
 def test_ziggurat_layers_have_equal_area_and_the_top_one_closes() -> None:
-    k, w, f = C._ZK, C._ZW, C._ZF
+    k, w, f = noise._ZK, noise._ZW, noise._ZF
     x = w * 2.0**52  # layer edges x_i; x_255 = R, decreasing upward
-    assert x[255] == pytest.approx(C.ZIGGURAT_R, rel=1e-15)
-    r = C.ZIGGURAT_R
+    assert x[255] == pytest.approx(noise.ZIGGURAT_R, rel=1e-15)
+    r = noise.ZIGGURAT_R
     area = r * math.exp(-0.5 * r * r) + math.sqrt(0.5 * math.pi) * math.erfc(r / math.sqrt(2.0))
     # Layer i (1..255) is the rectangle of width x_i between heights f(x_i) and f(x_{i-1}) (f_0 = 1:
     # the top layer reaches x = 0); the base strip (0) has the same area with its tail.
@@ -106,10 +106,10 @@ def test_ou_disturbance_has_its_stationary_std_and_correlation() -> None:
         ws.append(e.ou[:, 0:3] / sigma)
     ws = np.array(ws)  # (steps, n, 3): the disturbance after each step
     m = ws[0].size
-    trunc_std = math.sqrt(stats.truncnorm.var(-C.NOISE_CLIP, C.NOISE_CLIP))
+    trunc_std = math.sqrt(stats.truncnorm.var(-noise.NOISE_CLIP, noise.NOISE_CLIP))
     for z in ws:
         assert abs(z.std() - trunc_std) < 5 / math.sqrt(2 * m)
-        assert np.abs(z).max() <= C.NOISE_CLIP
+        assert np.abs(z).max() <= noise.NOISE_CLIP
     rho = float(e.cfg[0, Cfg.OU_DECAY])
     lag1 = np.mean([np.corrcoef(ws[t].ravel(), ws[t + 1].ravel())[0, 1] for t in range(5)])
     assert abs(lag1 - rho) < 5 * (1 - rho * rho) / math.sqrt(m)

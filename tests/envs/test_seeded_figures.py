@@ -17,15 +17,15 @@ from typing import Any
 import pytest
 
 import kkgym  # noqa: F401 (registers the ids)
-from tests.envs import seeded_figures as F
+from tests.envs import seeded_figures
 
-RECORDED: dict[str, Any] = json.loads(F.DATA.read_text())
+RECORDED: dict[str, Any] = json.loads(seeded_figures.DATA.read_text())
 NEW_KEYS = {"is_success", "_is_success"}
 
 
 @pytest.fixture(scope="module")
 def cases() -> dict[str, Any]:
-    return F.cases()
+    return seeded_figures.cases()
 
 
 @pytest.mark.parametrize("name", sorted(RECORDED))
@@ -35,7 +35,7 @@ def test_seeded_numbers_are_the_recorded_ones(name: str, cases: dict[str, Any]) 
     old = RECORDED[name]
     assert new["steps"] == old["steps"], name
     for k, (a, b) in enumerate(zip(old["checkpoints"], new["checkpoints"], strict=True)):
-        assert a == b, f"{name}: observations/rewards/flags differ by step {(k + 1) * F.EVERY}"
+        assert a == b, f"{name}: observations/rewards/flags differ by step {(k + 1) * seeded_figures.EVERY}"
     assert new["final"] == old["final"], name
     regime_task = "FallingTorus-v0" not in name
     for key, rec in old["keys"].items():

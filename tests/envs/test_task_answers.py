@@ -22,8 +22,7 @@ import numpy as np
 import pytest
 
 import kkgym
-from kkgym.envs.tasks import BUILT_IN, EpisodeEnd, Task, TaskSpec, get_task, task_for_env
-from kkgym.envs.tasks import regime as R
+from kkgym.envs.tasks import BUILT_IN, EpisodeEnd, Task, TaskSpec, get_task, regime, task_for_env
 from kkgym.envs.tasks.registry import ENTRY_POINT
 from kkgym.regimes import Regime
 
@@ -74,10 +73,10 @@ def test_the_regime_tasks_differ_only_in_what_the_factory_is_given() -> None:
     specs = [get_task(n) for n in REGIME_TASKS]
     for spec in specs:
         mod = importlib.import_module(f"kkgym.envs.tasks.{spec.name}")
-        assert spec is mod.SPEC and spec.start is R.start and spec.work == mod.N_WORK
-        assert min(mod.W) == R.VH  # the shared start sets the task's first two columns
+        assert spec is mod.SPEC and spec.start is regime.start and spec.work == mod.N_WORK
+        assert min(mod.Work) == regime.VH  # the shared start sets the task's first two columns
         assert [t.name for t in spec.terms] == ["tilt", "effort", "task", "regime"]
-        assert dict(spec.defaults) == R.DEFAULTS and spec.max_episode_steps == R.MAX_EPISODE_STEPS
+        assert dict(spec.defaults) == regime.DEFAULTS and spec.max_episode_steps == regime.MAX_EPISODE_STEPS
     assert [s.terms[3].weight for s in specs] == [10.0, 10.0, 50.0]  # chaotic's bonus is 50
     assert len({s.reward for s in specs}) == 3  # one reward each, over its own dense term
     assert len({s.fingerprint for s in specs}) == 3
@@ -112,7 +111,7 @@ def test_a_spec_without_a_success_text_is_refused_naming_the_argument() -> None:
 def test_the_factory_refuses_a_task_without_room_for_the_shared_columns() -> None:
     zig = importlib.import_module("kkgym.envs.tasks.zigzag")
     with pytest.raises(ValueError, match="work must be an integer >= 2"):
-        R.regime_task("zigzag", env_id="X-v0", summary="s", task_doc="d", dense=zig.dense, work=1,
+        regime.regime_task("zigzag", env_id="X-v0", summary="s", task_doc="d", dense=zig.dense, work=1,
                       heuristics=())
 
 

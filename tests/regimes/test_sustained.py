@@ -16,11 +16,11 @@ from kkgym.regimes import (
     classify,
     classify_sustained,
     make_labelled_set,
+    synthetic,
 )
-from kkgym.regimes import synthetic as S
 
 SEEDS = range(3)
-TRANSIENT = S.FAILURE_TRANSIENT
+TRANSIENT = synthetic.FAILURE_TRANSIENT
 
 
 def _sustained(traj: Trajectory) -> Regime:
@@ -35,7 +35,7 @@ def _whole(traj: Trajectory) -> Regime:
 # ----- the failures of issue 14 -------------------------------------------------------------------
 @pytest.mark.parametrize("seed", SEEDS)
 def test_chirped_decaying_spiral_is_not_chaotic(seed: int) -> None:
-    traj = S.chirped_decaying_spiral(np.random.default_rng(seed))
+    traj = synthetic.chirped_decaying_spiral(np.random.default_rng(seed))
     assert _whole(traj) is Regime.CHAOTIC  # the sweep smears its line into a broad band
     res = classify_sustained(traj, transient=TRANSIENT)
     assert res.regime is Regime.VERTICAL, res.reason  # the spiral died out
@@ -44,14 +44,14 @@ def test_chirped_decaying_spiral_is_not_chaotic(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_spiral_that_keeps_its_radius_while_it_speeds_up_is_helical(seed: int) -> None:
-    traj = S.chirped_decaying_spiral(np.random.default_rng(seed), decay_s=None)
+    traj = synthetic.chirped_decaying_spiral(np.random.default_rng(seed), decay_s=None)
     assert _sustained(traj) is Regime.HELICAL
 
 
 @pytest.mark.parametrize("one_sided", [False, True])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_single_swing_is_no_regime(seed: int, one_sided: bool) -> None:
-    traj = S.single_swing(np.random.default_rng(seed), one_sided=one_sided)
+    traj = synthetic.single_swing(np.random.default_rng(seed), one_sided=one_sided)
     assert _whole(traj) in (Regime.CHAOTIC, Regime.ZIGZAG)
     res = classify_sustained(traj, transient=TRANSIENT)
     assert res.regime is Regime.VERTICAL, res.reason  # a straight fall is what persists
@@ -59,7 +59,7 @@ def test_a_single_swing_is_no_regime(seed: int, one_sided: bool) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_noise_on_a_vertical_fall_is_vertical(seed: int) -> None:
-    traj = S.noisy_vertical_fall(np.random.default_rng(seed))
+    traj = synthetic.noisy_vertical_fall(np.random.default_rng(seed))
     res = classify(traj.window(TRANSIENT))
     assert res.regime is Regime.VERTICAL and "min_amplitude" in res.reason
     assert res.features.chaos_k > 0.9  # the 0-1 test alone would call it chaotic
@@ -68,12 +68,12 @@ def test_noise_on_a_vertical_fall_is_vertical(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_slanted_straight_glide_is_vertical(seed: int) -> None:
-    assert _sustained(S.slanted_glide(np.random.default_rng(seed))) is Regime.VERTICAL
+    assert _sustained(synthetic.slanted_glide(np.random.default_rng(seed))) is Regime.VERTICAL
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_transient_then_a_vertical_fall_is_vertical(seed: int) -> None:
-    traj = S.transient_then_vertical(np.random.default_rng(seed))
+    traj = synthetic.transient_then_vertical(np.random.default_rng(seed))
     assert _whole(traj) is Regime.ZIGZAG
     res = classify_sustained(traj, transient=TRANSIENT)
     assert res.regime is Regime.VERTICAL and "died out" in res.reason
@@ -82,7 +82,7 @@ def test_a_transient_then_a_vertical_fall_is_vertical(seed: int) -> None:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_quasi_periodic_paths_are_regular_not_chaotic(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    planar, loops = S.quasi_periodic(rng), S.quasi_periodic(rng, planar=False)
+    planar, loops = synthetic.quasi_periodic(rng), synthetic.quasi_periodic(rng, planar=False)
     assert _sustained(planar) is Regime.ZIGZAG
     assert _sustained(loops) is Regime.HELICAL
     for traj in (planar, loops):
@@ -91,12 +91,12 @@ def test_quasi_periodic_paths_are_regular_not_chaotic(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_sustained_chaos_is_chaotic(seed: int) -> None:
-    res = classify_sustained(S.sustained_chaos(np.random.default_rng(seed)), transient=TRANSIENT)
+    res = classify_sustained(synthetic.sustained_chaos(np.random.default_rng(seed)), transient=TRANSIENT)
     assert res.regime is Regime.CHAOTIC, res.reason
 
 
 def test_no_failure_path_is_chaotic() -> None:
-    for name, make in S.FAILURE_PATHS.items():
+    for name, make in synthetic.FAILURE_PATHS.items():
         for seed in SEEDS:
             assert _sustained(make(np.random.default_rng(seed))) is not Regime.CHAOTIC, name
 
@@ -147,7 +147,7 @@ def test_motion_below_the_amplitude_threshold_is_no_regime() -> None:
 
 
 def test_chaos_that_turns_into_a_zigzag_is_not_chaotic() -> None:
-    chaos = S.sustained_chaos(np.random.default_rng(0))
+    chaos = synthetic.sustained_chaos(np.random.default_rng(0))
     cut = T.size // 3
     zz = _zigzag(np.full_like(T, 1.0), f=0.4)
     h = np.concatenate([chaos.position[:cut, :2], zz.position[cut:, :2]

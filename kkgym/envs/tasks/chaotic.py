@@ -41,14 +41,14 @@ SPEC_WINDOW_S = 10.0
 SPEC_LINES = 4
 
 
-class W(enum.IntEnum):
+class Work(enum.IntEnum):
     """The task's per-row state."""
 
     VMEAN = regime.VH  # running mean of the world horizontal velocity (2), m/s
     SPEC = 2  # the windowed spectrum of the fluctuation, N_SPEC bins (re, im each)
 
 
-N_WORK = W.SPEC + 2 * N_SPEC
+N_WORK = Work.SPEC + 2 * N_SPEC
 
 
 @jit
@@ -60,11 +60,11 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         vx, vy: its world horizontal velocity after the step, m/s.
         cfg: the per-row settings (V_SCALE, DT).
         wl: the term's weight.
-        work: the task's per-row state (W).
+        work: the task's per-row state (Work).
     """
     vref = cfg[i, Cfg.V_SCALE]
     dt = cfg[i, Cfg.DT]
-    _, _, fx, fy = regime.fluctuation(i, vx, vy, dt, work, W.VMEAN)
+    _, _, fx, fy = regime.fluctuation(i, vx, vy, dt, work, Work.VMEAN)
     # The fluctuation u = fx + i fy feeds N_SPEC exponentially windowed (SPEC_WINDOW_S) Fourier bins
     # at +-0.1 ... +-1.2 Hz (0.1 Hz apart, about the window's resolution), P_k = |z_k|^2. The reward
     # is the power outside the 4 strongest bins and their same-sign neighbours, over
@@ -78,12 +78,12 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         f = (0.1 + 0.1 * (k // 2)) * (1.0 if k % 2 == 0 else -1.0)
         c = math.cos(2.0 * math.pi * f * dt)
         sn = math.sin(2.0 * math.pi * f * dt)
-        zr = work[i, W.SPEC + 2 * k]
-        zi = work[i, W.SPEC + 2 * k + 1]
+        zr = work[i, Work.SPEC + 2 * k]
+        zi = work[i, Work.SPEC + 2 * k + 1]
         nr = lam * (c * zr - sn * zi) + (1.0 - lam) * fx
         ni = lam * (sn * zr + c * zi) + (1.0 - lam) * fy
-        work[i, W.SPEC + 2 * k] = nr
-        work[i, W.SPEC + 2 * k + 1] = ni
+        work[i, Work.SPEC + 2 * k] = nr
+        work[i, Work.SPEC + 2 * k + 1] = ni
         tot += nr * nr + ni * ni
     removed = 0.0
     taken = 0  # bit k: bin k already counted among the lines
@@ -92,7 +92,7 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         pbest = -1.0
         for k in range(N_SPEC):
             if (taken >> k) & 1 == 0:
-                pk = work[i, W.SPEC + 2 * k] ** 2 + work[i, W.SPEC + 2 * k + 1] ** 2
+                pk = work[i, Work.SPEC + 2 * k] ** 2 + work[i, Work.SPEC + 2 * k + 1] ** 2
                 if pk > pbest:
                     pbest = pk
                     best = k
@@ -101,7 +101,7 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         for d in (-2, 0, 2):  # the neighbours at the same sign of frequency
             kk = best + d
             if 0 <= kk < N_SPEC and (taken >> kk) & 1 == 0:
-                removed += work[i, W.SPEC + 2 * kk] ** 2 + work[i, W.SPEC + 2 * kk + 1] ** 2
+                removed += work[i, Work.SPEC + 2 * kk] ** 2 + work[i, Work.SPEC + 2 * kk + 1] ** 2
                 taken |= 1 << kk
     resid = max(0.0, tot - removed)
     p0 = (0.2 * vref) ** 2

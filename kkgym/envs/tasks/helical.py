@@ -18,14 +18,14 @@ from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks import regime
 
 
-class W(enum.IntEnum):
+class Work(enum.IntEnum):
     """The task's per-row state."""
 
     UH = regime.VH  # the world horizontal velocity at the previous step (2), m/s
     TURN = 2  # accumulated turning of the horizontal velocity, rad
 
 
-N_WORK = W.TURN + 1
+N_WORK = Work.TURN + 1
 
 
 @jit
@@ -37,10 +37,10 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         vx, vy: its world horizontal velocity after the step, m/s.
         cfg: the per-row settings (V_SCALE, DT).
         wl: the term's weight.
-        work: the task's per-row state (W).
+        work: the task's per-row state (Work).
     """
-    px = work[i, W.UH]
-    py = work[i, W.UH + 1]
+    px = work[i, Work.UH]
+    py = work[i, Work.UH + 1]
     vref = cfg[i, Cfg.V_SCALE]
     dt = cfg[i, Cfg.DT]
     # Turning of the horizontal velocity over the step, in (-pi, pi].
@@ -48,10 +48,10 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
     dphi = math.atan2(px * vy - py * vx, px * vx + py * vy) if moving else 0.0
     h = math.sqrt(vx * vx + vy * vy) / vref
     # The signed turning rate times the horizontal speed, in the sense of the accumulated turning.
-    work[i, W.TURN] += dphi
-    sense = 1.0 if work[i, W.TURN] >= 0.0 else -1.0
-    work[i, W.UH] = vx  # the previous step's, at the next step
-    work[i, W.UH + 1] = vy
+    work[i, Work.TURN] += dphi
+    sense = 1.0 if work[i, Work.TURN] >= 0.0 else -1.0
+    work[i, Work.UH] = vx  # the previous step's, at the next step
+    work[i, Work.UH + 1] = vy
     return wl * sense * dphi / dt * min(h, 1.0)
 
 

@@ -26,7 +26,7 @@ from kkgym.envs.tasks.base import TaskSpec, Term
 from kkgym.physics.state import S
 
 
-class T(enum.IntEnum):
+class Terms(enum.IntEnum):
     """The per-step terms, in their column order."""
 
     TILT = 0
@@ -44,24 +44,24 @@ def reward(i: int, m: Any, b: Any, cfg: Any, w: Any, work: Any, terms: Any) -> N
         m: its Motion after the step (kkgym.envs.tasks.base).
         b: the batch buffer; the row's state is b[i, S.*].
         cfg: the per-row settings (kkgym.envs.layout.Cfg).
-        w: the per-step terms' weights, in T's order.
+        w: the per-step terms' weights, in Terms' order.
         work: the task's per-row state (none).
-        terms: out: the row's weighted terms of this step, in T's order.
+        terms: out: the row's weighted terms of this step, in Terms' order.
     """
     dt = cfg[i, Cfg.DT]
     wsc = cfg[i, Cfg.W_SCALE]
     w12 = (b[i, S.W1] * b[i, S.W1] + b[i, S.W2] * b[i, S.W2]) / (wsc * wsc)
-    terms[i, T.TILT] = -w[T.TILT] * (1.0 - m.cos_tilt) * dt
-    terms[i, T.RATE] = -w[T.RATE] * w12 * dt
-    terms[i, T.EFFORT] = -w[T.EFFORT] * m.effort * dt
+    terms[i, Terms.TILT] = -w[Terms.TILT] * (1.0 - m.cos_tilt) * dt
+    terms[i, Terms.RATE] = -w[Terms.RATE] * w12 * dt
+    terms[i, Terms.EFFORT] = -w[Terms.EFFORT] * m.effort * dt
     r_term = 0.0
     if success(i, m, b, cfg, work):
-        r_term = w[T.TERMINAL]
+        r_term = w[Terms.TERMINAL]
     elif m.landed:
         # Worse the further from flat: -bonus at edge-on.
         st = cfg[i, Cfg.SUCCESS_TILT]
-        r_term = -w[T.TERMINAL] * (m.tilt - st) / (0.5 * math.pi - st)
-    terms[i, T.TERMINAL] = r_term
+        r_term = -w[Terms.TERMINAL] * (m.tilt - st) / (0.5 * math.pi - st)
+    terms[i, Terms.TERMINAL] = r_term
 
 
 @jit_inline

@@ -48,7 +48,7 @@ MAX_EPISODE_STEPS = 1200
 TARGET_SUCCESS = 0.90
 
 
-class T(enum.IntEnum):
+class Terms(enum.IntEnum):
     """The per-step terms of every regime task, in their column order."""
 
     TILT = 0
@@ -58,7 +58,7 @@ class T(enum.IntEnum):
 
 #: The first two work columns of every regime task: its world horizontal velocity (a running mean,
 #: or the last step's value, as the task's dense term uses them), set to the initial one by
-#: :func:`start`. A task's own columns follow (its module's W enum).
+#: :func:`start`. A task's own columns follow (its module's Work enum).
 VH = 0
 
 #: Averaging time of the running mean horizontal velocity, s: a steady glide equals its mean and
@@ -142,14 +142,14 @@ def reward_of(dense: Any) -> Any:
             m: its Motion after the step (kkgym.envs.tasks.base).
             b: the batch buffer; the row's state is b[i, S.*].
             cfg: the per-row settings (kkgym.envs.layout.Cfg).
-            w: the per-step terms' weights, in T's order.
+            w: the per-step terms' weights, in Terms' order.
             work: the task's per-row state.
-            terms: out: the row's weighted terms of this step, in T's order.
+            terms: out: the row's weighted terms of this step, in Terms' order.
         """
         dt = cfg[i, Cfg.DT]
-        terms[i, T.TILT] = tilt_term(w[T.TILT], m.tilt, dt)
-        terms[i, T.TASK] = dense(i, m.vx, m.vy, cfg, w[T.TASK], work) * dt
-        terms[i, T.EFFORT] = effort_term(w[T.EFFORT], m.effort, dt)
+        terms[i, Terms.TILT] = tilt_term(w[Terms.TILT], m.tilt, dt)
+        terms[i, Terms.TASK] = dense(i, m.vx, m.vy, cfg, w[Terms.TASK], work) * dt
+        terms[i, Terms.EFFORT] = effort_term(w[Terms.EFFORT], m.effort, dt)
 
     return reward
 

@@ -22,14 +22,14 @@ from kkgym.envs.layout import Cfg
 from kkgym.envs.tasks import regime
 
 
-class W(enum.IntEnum):
+class Work(enum.IntEnum):
     """The task's per-row state."""
 
     VMEAN = regime.VH  # running mean of the world horizontal velocity (2), m/s
     AXIS = 2  # running principal direction of the fluctuation, as a doubled-angle vector (2)
 
 
-N_WORK = W.AXIS + 2
+N_WORK = Work.AXIS + 2
 #: Averaging time of the principal axis, s.
 AXIS_S = 30.0
 
@@ -43,11 +43,11 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
         vx, vy: its world horizontal velocity after the step, m/s.
         cfg: the per-row settings (V_SCALE, DT).
         wl: the term's weight.
-        work: the task's per-row state (W).
+        work: the task's per-row state (Work).
     """
     vref = cfg[i, Cfg.V_SCALE]
     dt = cfg[i, Cfg.DT]
-    mx, my, fx, fy = regime.fluctuation(i, vx, vy, dt, work, W.VMEAN)
+    mx, my, fx, fy = regime.fluctuation(i, vx, vy, dt, work, Work.VMEAN)
     # The axis is the leading eigenvector of the running mean of the outer product of the
     # fluctuation's direction, kept as a doubled-angle vector, averaged over AXIS_S: an axis that
     # followed the motion within seconds (2.5 s before) turned along with an elliptic or precessing
@@ -55,9 +55,9 @@ def dense(i: int, vx: float, vy: float, cfg: Any, wl: float, work: Any) -> float
     n2 = fx * fx + fy * fy
     if n2 > 0.0:
         aa = min(1.0, dt / AXIS_S)
-        work[i, W.AXIS] = (1.0 - aa) * work[i, W.AXIS] + aa * (fx * fx - fy * fy) / n2
-        work[i, W.AXIS + 1] = (1.0 - aa) * work[i, W.AXIS + 1] + aa * 2.0 * fx * fy / n2
-    ang = 0.5 * math.atan2(work[i, W.AXIS + 1], work[i, W.AXIS])
+        work[i, Work.AXIS] = (1.0 - aa) * work[i, Work.AXIS] + aa * (fx * fx - fy * fy) / n2
+        work[i, Work.AXIS + 1] = (1.0 - aa) * work[i, Work.AXIS + 1] + aa * 2.0 * fx * fy / n2
+    ang = 0.5 * math.atan2(work[i, Work.AXIS + 1], work[i, Work.AXIS])
     ex = math.cos(ang)
     ey = math.sin(ang)
     along = (fx * ex + fy * ey) / vref

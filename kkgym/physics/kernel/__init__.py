@@ -101,9 +101,6 @@ from kkgym.physics.kernel.models import MODELS, ModelEntry
 from kkgym.physics.kernel.models.paper import added_mass_factor
 from kkgym.physics.kernel.rows import advance_row
 
-#: The batch buffer's columns by their former name (docs/tasks.md names kernel.B.T).
-B = Column
-
 __all__ = [
     "BLOCK_K",
     "B_P",
@@ -126,7 +123,6 @@ __all__ = [
     "STEP_ANGLE",
     "STEP_DECAY",
     "WORKSPACE",
-    "B",
     "Column",
     "ModelEntry",
     "ParamVec",
