@@ -200,7 +200,8 @@ def default_out(folder: Path = PRETRAINED_DIR) -> Path:
     return folder
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m kkgym.training.publish") -> int:
+def build_parser(prog: str = "kkgym publish") -> argparse.ArgumentParser:
+    """The command line of ``kkgym publish`` (agents/*.sh recipes are checked against it)."""
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", nargs="*", help="finished run folders")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES)
@@ -216,6 +217,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m kkgym.trainin
                         "success rate) instead of its final model")
     p.add_argument("--reevaluate", action="store_true",
                    help="evaluate every published policy again and rewrite its figures")
+    return p
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "python -m kkgym.training.publish") -> int:
+    p = build_parser(prog)
     a = p.parse_args(argv)
     if not a.run_dir and not a.reevaluate:
         p.error("give run folders to publish, or --reevaluate")

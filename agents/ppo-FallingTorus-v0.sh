@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# ppo-FallingTorus-v0: rebuild the shipped policy from nothing.
+# Generated from kkgym/pretrained/manifest.json by `python scripts/agent_recipes.py`; do not edit.
+#
+# Needs kkgym with the train extra: pip install "kkgym[train]", or a checkout's `make install`
+# (then run it with .venv/bin on the PATH). RUN_DIR and OUT choose the run folder and where
+# the rebuilt policy is published (a scratch folder: the shipped files are never replaced).
+# Recorded: 1,003,520 environment steps in 90.8 s of training, 64 envs, seed 0 (run FallingTorus-v0__ppo__0__20261213-035347),
+# versions gymnasium 1.4.0, kkgym 0.1.0, numpy 2.4.6, python 3.11.7, stable_baselines3 2.9.2, torch 2.13.0+cpu.
+# Shipped evaluation: success 100.0 % [98.1 %, 100.0 %] on 200 held-out episodes (reset seeds 10000...); target 95.0 %, met.
+set -euo pipefail
+run="${RUN_DIR:-runs/rebuild-ppo-FallingTorus-v0}"
+kkgym train --algo ppo --env FallingTorus-v0 --seed 0 --run-dir "$run"
+kkgym publish --out "${OUT:-runs/rebuilt}" "$run"
