@@ -216,7 +216,11 @@ def model_card(entry: Mapping[str, Any]) -> str:
         f"`{entry['model']}` loads with plain `{algo.upper()}.load`; "
         + (f"its observations must then be normalised with the statistics in "
            f"`{entry['vecnormalize']}` (`VecNormalize.load`), which `kkgym.pretrained.load` applies."
-           if entry.get("vecnormalize") else "it was trained without observation normalisation."),
+           if entry.get("vecnormalize") else "it was trained without observation normalisation.")
+        + (" Both files are pickles, which run code when they are loaded: load them only from a "
+           "source you trust (these ship inside kkgym)." if entry.get("vecnormalize") else
+           " It is a pickle, which runs code when it is loaded: load it only from a source you "
+           "trust (this one ships inside kkgym)."),
         "",
         "## Training",
         "",
@@ -224,6 +228,9 @@ def model_card(entry: Mapping[str, Any]) -> str:
         train_command(entry),
         publish_command(entry),
         "```",
+        "",
+        f"The recipe `agents/{entry['name']}.sh` of a kkgym checkout runs these two commands from "
+        f"nothing (publishing into a scratch folder) and records this run.",
         "",
         "| | |",
         "|---|---|",

@@ -91,3 +91,19 @@ def test_every_shipped_policy_kwargs_reads_as_before() -> None:
                 assert parse_policy_kwargs(text) == _old_eval(text), (f, env_id)
                 seen += 1
     assert seen >= 6
+
+
+def test_the_cards_and_docs_say_policies_are_pickles() -> None:
+    """What cannot be read without running code is said where a user meets it: every model card,
+    the README and docs/baselines.md."""
+    from pathlib import Path
+
+    import kkgym.pretrained
+
+    root = Path(__file__).resolve().parents[2]
+    for entry in kkgym.pretrained.manifest()["policies"]:
+        card = kkgym.pretrained.model_card(entry)
+        assert "pickle" in card and "trust" in card, entry["name"]
+    for page in (root / "README.md", root / "docs" / "baselines.md"):
+        text = page.read_text()
+        assert "pickle" in text and "trust" in text, page
