@@ -243,8 +243,8 @@ def test_a_make_targets_first_command_starts(target: str) -> None:
 def test_the_make_checker_catches_a_missing_script() -> None:
     with pytest.raises(AssertionError, match="no script"):
         check_make_command([".venv/bin/python", "benchmarks/run_all.py"], "Makefile:bench")
-    with pytest.raises(AssertionError, match="no agents"):
-        check_make_command([".venv/bin/python", "-m", "ruff", "check", "kkgym", "agents"],
+    with pytest.raises(AssertionError, match="no nosuchfolder"):
+        check_make_command([".venv/bin/python", "-m", "ruff", "check", "kkgym", "nosuchfolder"],
                            "Makefile:lint")
     with pytest.raises(AssertionError, match="no module"):
         check_make_command([".venv/bin/python", "-m", "kkgym.agents.evaluate"], "Makefile:x")

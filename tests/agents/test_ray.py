@@ -220,9 +220,9 @@ def local_ray() -> Iterator[None]:
         ray.shutdown()
 
 
-def _run(tmp_path: Path, sweep: Path, *extra: str, **kw: Any) -> sweep.SweepResult:
-    return sweep.run_sweep([str(sweep), "--storage-path", str(tmp_path / "sweeps"), "--name", "s",
-                        *extra], **kw)
+def _run(tmp_path: Path, sweep_file: Path, *extra: str, **kw: Any) -> sweep.SweepResult:
+    return sweep.run_sweep([str(sweep_file), "--storage-path", str(tmp_path / "sweeps"), "--name",
+                            "s", *extra], **kw)
 
 
 SHIPPED_PROBE = """
