@@ -12,6 +12,11 @@ statistics of training, applied by :func:`load`), ``{algo}-{env_id}.md`` (the mo
 from ``manifest.json`` by :func:`write_cards`) and ``manifest.json`` (how each was trained and how it
 evaluates: written by ``kkgym publish``). Loading needs the ``train`` extra
 (``pip install "kkgym[train]"``: stable-baselines3 and torch).
+
+The evaluation tables of docs/baselines.md and the README's headline table are written by
+:mod:`kkgym.pretrained.tables`: ``python -m kkgym.pretrained --tables docs/baselines.md`` (evaluates
+every policy beside its task's heuristics) and ``--headline README.md`` (from the manifest and those
+tables, evaluating nothing).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 import builtins
 import json
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -329,11 +335,49 @@ def write_cards(folder: Path = FOLDER, check: bool = False) -> builtins.list[Pat
 def main(argv: builtins.list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m kkgym.pretrained",
-                                 description="List the shipped policies, or regenerate their cards.")
+    from kkgym._cli_help import HelpFormatter
+
+    ap = argparse.ArgumentParser(
+        prog="python -m kkgym.pretrained", formatter_class=HelpFormatter,
+        description="List the shipped policies, regenerate their cards, or write their tables: "
+                    "--tables evaluates every policy beside its task's heuristics on held-out "
+                    "episodes (docs/baselines.md); --headline writes the README's one-row-per-id "
+                    "table from the manifest and those tables, evaluating nothing.")
     ap.add_argument("--cards", action="store_true", help="rewrite every model card from the manifest")
     ap.add_argument("--check", action="store_true", help="exit 1 if a model card is out of date")
+    ap.add_argument("--tables", nargs="+", default=None, metavar="FILE",
+                    help="evaluate once and write the evaluation tables between the eval-table "
+                         "markers of each FILE (docs/baselines.md)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="with --tables: episodes per controller (default 200)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="with --tables: episode k is reset with seed + k (default 10000, held out)")
+    ap.add_argument("--lyapunov-episodes", type=int, default=None, metavar="N",
+                    help="with --tables: Lyapunov exponent on the first N episodes (default: all "
+                         "of them on a regime task, none on land-flat)")
+    ap.add_argument("--headline", nargs="+", default=None, metavar="FILE",
+                    help="write the headline table between the headline markers of each FILE "
+                         "(README.md), from the manifest and the --baselines tables")
+    ap.add_argument("--baselines", default=None, metavar="FILE",
+                    help="with --headline: the page whose evaluation tables give the heuristics' "
+                         "figures (default: the checkout's docs/baselines.md)")
     a = ap.parse_args(argv)
+    if a.tables or a.headline:
+        from kkgym.pretrained import tables
+
+        try:
+            ok = True
+            if a.tables:
+                ok = tables.update_tables(
+                    a.tables, tables.README_EPISODES if a.episodes is None else a.episodes,
+                    tables.README_SEED if a.seed is None else a.seed, verbose=True,
+                    lyapunov_episodes=a.lyapunov_episodes)
+            if a.headline:
+                ok = tables.update_headline(a.headline, a.baselines or tables.BASELINES_MD) and ok
+        except (ValueError, ImportError, OSError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        return 0 if ok else 1
     if a.cards or a.check:
         paths = write_cards(check=a.check)
         for path in paths:

@@ -40,8 +40,6 @@ from kkgym.control.evaluate import (
     README_SEED,
     _jsonable,
     evaluate_controllers,
-    load_manifest,
-    pretrained_path,
 )
 from kkgym.control.models import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller
 from kkgym.envs.tasks import task_for_env
@@ -178,10 +176,12 @@ def reevaluate(episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
                dest: Path = PRETRAINED_DIR) -> list[dict[str, Any]]:
     """Evaluate every policy of the manifest again (same held-out seeds) and rewrite its
     ``eval`` and ``meets_target``; training records are left as they are."""
+    import kkgym.pretrained
+
     manifest_path = dest / "manifest.json"
-    manifest = load_manifest(manifest_path)
+    manifest = kkgym.pretrained.manifest(manifest_path)
     for entry in manifest["policies"]:
-        ctrl = SB3Controller.load(entry["algo"], pretrained_path(entry, dest))
+        ctrl = SB3Controller.load(entry["algo"], dest / str(entry["model"]))
         entry["target_success"] = task_for_env(entry["env_id"]).target_success
         entry.update(_evaluation(ctrl, entry["name"], entry["env_id"], episodes, seed,
                                  entry.get("env_kwargs") or {}))

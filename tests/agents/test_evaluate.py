@@ -15,6 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repo root: a
 
 import kkgym  # noqa: F401
 from kkgym.control import evaluate, heuristics
+from kkgym.control.models import PRETRAINED_DIR
 
 
 def test_wilson_interval_known_values() -> None:
@@ -40,7 +41,7 @@ def test_wilson_interval_is_scipys_and_the_same_as_the_hand_written_one() -> Non
     import json
 
     # every figure of the tables: the manifest's held-out evaluations (the README's tables) ...
-    manifest = json.loads((evaluate.PRETRAINED_DIR / "manifest.json").read_text())
+    manifest = json.loads((PRETRAINED_DIR / "manifest.json").read_text())
     for entry in manifest["policies"]:
         ev = entry["eval"]
         k = round(ev["success_rate"] * ev["episodes"])
@@ -167,13 +168,6 @@ def test_controller_specs() -> None:
     # Short names that would collide fall back to the specs, so no row replaces another.
     specs = ["ppo:a/run/model.zip", "ppo:b/run/model.zip", "ppo:a/run/best_model.zip", "pd"]
     assert evaluate.controller_labels(specs) == [*specs[:2], "ppo:run/best", "pd"]
-
-
-def test_readme_markers(tmp_path: Path) -> None:
-    text = f"# T\n\nbefore\n{evaluate.README_START}\nold table\n{evaluate.README_END}\nafter\n"
-    new = evaluate.replace_between_markers(text, "| new |")
-    assert new == f"# T\n\nbefore\n{evaluate.README_START}\n| new |\n{evaluate.README_END}\nafter\n"
-    assert evaluate.replace_between_markers("no markers here", "x") is None
 
 
 def test_learning_curve_from_monitor_files(tmp_path: Path) -> None:

@@ -7,11 +7,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+import kkgym.pretrained
 from kkgym.control import evaluate
 from kkgym.control.models import PRETRAINED_DIR, Algo, SB3Controller
 from kkgym.envs.tasks import get_task
 
-MANIFEST = evaluate.load_manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
+MANIFEST = kkgym.pretrained.manifest()["policies"] if (PRETRAINED_DIR / "manifest.json").is_file() else []
 #: On 30 seeded episodes, with slack below the targets: 95 % landed flat for land-flat, the task's
 #: regime in 90 % for the regime tasks (issue #6). Every published regime policy has a bar here.
 SMALL_SET_TARGET = {"land_flat": 0.90, "zigzag": 0.80, "helical": 0.80, "chaotic": 0.80}
@@ -64,4 +65,4 @@ def test_pretrained_policy_meets_its_target(entry: dict) -> None:
         pytest.skip(f"no success target for task {entry['task']!r}")
     if entry["meets_target"]:
         assert k / len(eps) >= target, f"{entry['name']}: {k / len(eps):.0%} < {target:.0%}"
-    assert evaluate.load_pretrained(entry["env_id"], entry["algo"]).name.startswith(entry["algo"])
+    assert kkgym.pretrained.load(entry["env_id"], entry["algo"]).name.startswith(entry["algo"])

@@ -144,3 +144,53 @@ def test_module_lists_and_checks() -> None:
     out = subprocess.run([sys.executable, "-m", "kkgym.pretrained"], capture_output=True, text=True,
                          check=True)
     assert len(out.stdout.splitlines()) == len(pretrained.list())
+
+
+# ----- the evaluation and headline tables (kkgym.pretrained.tables) -------------------------------
+def test_table_markers() -> None:
+    from kkgym.pretrained import tables
+
+    s, e = tables.EVAL_START, tables.EVAL_END
+    text = f"# T\n\nbefore\n{s}\nold table\n{e}\nafter\n"
+    assert tables.replace_between_markers(text, "| new |") == f"# T\n\nbefore\n{s}\n| new |\n{e}\nafter\n"
+    assert tables.between_markers(text) == "old table"
+    assert tables.replace_between_markers("no markers here", "x") is None
+    h = f"{tables.HEADLINE_START}\nx\n{tables.HEADLINE_END}"
+    assert tables.replace_between_markers(h, "y", tables.HEADLINE_START, tables.HEADLINE_END) == \
+        f"{tables.HEADLINE_START}\ny\n{tables.HEADLINE_END}"
+
+
+def test_baselines_tables_cover_every_shipped_policy() -> None:
+    """docs/baselines.md's tables (``--tables``) have a row for each shipped policy, with the
+    manifest's success figure, on the manifest's episodes and seeds."""
+    from kkgym.pretrained import tables
+
+    read = tables.read_tables(tables.BASELINES_MD.read_text())
+    for p in pretrained.list():
+        n, seed, rows = read[p.env_id]
+        assert (n, seed) == (p.episodes, p.entry["eval"]["seed"])
+        row = next(r for r in rows if r.controller == f"{p.algo}{tables.PRETRAINED_LABEL}")
+        assert row.success == round(100 * p.success_rate, 1), p.name
+
+
+def test_best_heuristic_ranks_chaos_confirmed_first() -> None:
+    from kkgym.pretrained.tables import Row, _best_heuristic
+
+    rows = [Row("chaotic_tilt", 92.0, "92.0 % [87.4, 95.0]", "-0.742 [-0.748, -0.731]", 0.0),
+            Row("chaotifying_tilt", 90.0, "90.0 %", "1.7 [1.6, 1.8]", 90.0),
+            Row("ppo (pretrained)", 99.0, "99.0 %", None, 99.0)]
+    assert _best_heuristic(rows, chaotic=True).controller == "chaotifying_tilt"
+    assert _best_heuristic(rows, chaotic=False).controller == "chaotic_tilt"
+    assert _best_heuristic(rows[2:], chaotic=False) is None
+
+
+def test_headline_refuses_tables_of_other_seeds(tmp_path: Path) -> None:
+    from kkgym.pretrained import tables
+
+    page = tmp_path / "b.md"
+    page.write_text(tables.BASELINES_MD.read_text().replace("reset seeds 10000…", "reset seeds 0…"))
+    with pytest.raises(ValueError, match="from seed 0"):
+        tables.headline_table(page)
+    page.write_text("no tables")
+    with pytest.raises(ValueError, match="markers"):
+        tables.headline_table(page)
