@@ -1,6 +1,6 @@
 """Time of a first step on a new install: numba compiling with an empty cache, then warm.
 
-    python benchmarks/cold_start.py [--repeats 1] [--only single,vector] [--readme README.md]
+    python benchmarks/cold_start.py [--repeats 1] [--only single,vector] [--doc [docs/speed.md]]
 
 Each case runs in a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (cold), then
 again in a fresh process on the cache the cold run left (warm):
@@ -11,8 +11,8 @@ again in a fresh process on the cache the cold run left (warm):
 Printed: wall-clock seconds and the CPU seconds (user + system) of the process and of the second
 process that compiles the integrator meanwhile on a cold cache (kkgym._jit.compile_ahead), per
 repeat. The machine's load shows in the wall figures; CPU seconds are the steadier measure of
-compile work. ``--readme`` rewrites the table between ``<!-- cold-start:start -->`` and
-``<!-- cold-start:end -->`` (issue 16's targets: cold one env <= 20 s, cold 1024 envs <= 40 s,
+compile work. ``--doc FILE`` (``--doc`` alone: docs/speed.md) rewrites the table between
+``<!-- cold-start:start -->`` and ``<!-- cold-start:end -->`` of FILE (issue 16's targets: cold one env <= 20 s, cold 1024 envs <= 40 s,
 warm <= 2 s).
 """
 
@@ -86,13 +86,13 @@ def measure(cases: list[str], repeats: int, root: Path = ROOT) -> dict[str, dict
     return res
 
 
-#: case -> (what the README calls it, cold target s, warm target s).
+#: case -> (what the table calls it, cold target s, warm target s).
 TARGETS = {"single": ("`gym.make` + reset + step, one env", 20.0, 2.0),
            "vector": ("`make_vec(..., num_envs=1024)` + reset + step", 40.0, 2.0)}
 
 
 def table(res: dict[str, dict[str, list[float]]], cpu: str) -> str:
-    """The README's table of ``res`` (range over the repeats, targets, met), measured on ``cpu``."""
+    """The cold-start table of ``res`` (range over the repeats, targets, met), measured on ``cpu``."""
     import datetime
 
     def span(v: list[float]) -> str:
@@ -107,7 +107,7 @@ def table(res: dict[str, dict[str, list[float]]], cpu: str) -> str:
                     f"{span(r['warm_wall_s'])} | ≤ {cold:g} / ≤ {warm:g} | {'yes' if met else 'no'} |")
     n = len(next(iter(res.values()))["cold_wall_s"])
     rows.append("")
-    rows.append(f"`python benchmarks/cold_start.py --repeats {n} --readme README.md`, "
+    rows.append(f"`python benchmarks/cold_start.py --repeats {n} --doc docs/speed.md`, "
                 f"{datetime.date.today().isoformat()}, {os.cpu_count()} cores ({cpu}); "
                 f"each cold run on an empty cache, each warm run on the cache it left.")
     return "\n".join(rows)
@@ -118,7 +118,9 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--only", default="single,vector", help="comma-separated cases")
     ap.add_argument("--root", type=Path, default=ROOT, help="the checkout whose kkgym is timed")
-    ap.add_argument("--readme", type=Path, default=None, help="rewrite this file's cold-start table")
+    ap.add_argument("--doc", type=Path, nargs="?", default=None, const=ROOT / "docs" / "speed.md",
+                    metavar="FILE", help="rewrite this file's cold-start table (FILE omitted: "
+                                         "docs/speed.md)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {args.repeats}")
@@ -129,11 +131,11 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
     t0 = time.perf_counter()
     res = measure(cases, args.repeats, args.root)
     print(f"({time.perf_counter() - t0:.0f} s)")
-    if args.readme is not None:
+    if args.doc is not None:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from env_speed import machine, write_between_markers
 
-        write_between_markers(args.readme, "cold-start", table(res, machine()["cpu"]))
+        write_between_markers(args.doc, "cold-start", table(res, machine()["cpu"]))
     return res
 
 

@@ -1,6 +1,6 @@
 """Speed of kkgym against baselines run in the same process, printed as ratios.
 
-    python benchmarks/env_speed.py [--quick] [--out benchmarks/results] [--readme README.md]
+    python benchmarks/env_speed.py [--quick] [--out benchmarks/results] [--doc [docs/speed.md]]
 
 a. gym.make("FallingTorus-v0") step time over gym.make("Pendulum-v1") step time (target <= 1.0);
 b. make_vec("FallingTorus-v0", 1024) env-steps/s over Gymnasium's CartPoleVectorEnv(1024) (>= 0.5);
@@ -10,8 +10,9 @@ d. SB3 PPO training frames/s on FallingTorus-v0 over Pendulum-v1 with the same h
 e. how the vector step's cost grows with N (1 to 65536) and with the substeps per control step.
 
 Each figure is the best of several repeats (the machines are shared and noisy). Results go to
-``results/env_speed.json`` and a plot ``results/env_speed.png``; ``--readme`` rewrites the table
-between ``<!-- bench-table:start -->`` and ``<!-- bench-table:end -->``.
+``results/env_speed.json`` and a plot ``results/env_speed.png``; ``--doc FILE`` (``--doc`` alone:
+docs/speed.md) rewrites the table between ``<!-- bench-table:start -->`` and
+``<!-- bench-table:end -->`` of FILE.
 """
 
 from __future__ import annotations
@@ -250,7 +251,7 @@ def table(res: dict[str, Any]) -> str:
              "|---|" + "---|" * len(s),
              "| ns per env-substep | " + " | ".join(f"{v['us_per_env_substep'] * 1e3:.0f}" for v in s.values()) + " |"]
     rows += ["", f"Measured on {m['cpu']}, {m['cores']} cores, Python {m['python']}, numba {m['numba']} "
-             f"({res['date']}), by `python benchmarks/env_speed.py --readme README.md`."]
+             f"({res['date']}), by `python benchmarks/env_speed.py --doc docs/speed.md`."]
     return "\n".join(rows)
 
 
@@ -292,8 +293,8 @@ def write_between_markers(doc: Path, marker: str, text: str) -> None:
     doc.write_text(f"{head}{start}\n{text}\n{end}{tail}")
 
 
-def write_readme(readme: Path, text: str) -> None:
-    write_between_markers(readme, "bench-table", text)
+def write_doc(doc: Path, text: str) -> None:
+    write_between_markers(doc, "bench-table", text)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -302,7 +303,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (default 3, quick 1)")
     ap.add_argument("--only", default="abcde", help="which benchmarks to run, e.g. 'ab'")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
-    ap.add_argument("--readme", type=Path, default=None, help="rewrite the README's benchmark table")
+    ap.add_argument("--doc", type=Path, nargs="?", default=None, const=ROOT / "docs" / "speed.md",
+                    metavar="FILE", help="rewrite this file's benchmark table (FILE omitted: "
+                                         "docs/speed.md)")
     args = ap.parse_args(argv)
     rep = args.repeats or (1 if args.quick else 3)
     res: dict[str, Any] = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "quick": args.quick}
@@ -318,8 +321,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         plot(res, args.out / "env_speed.png")
         text = table(res)
         print(text)
-        if args.readme is not None:
-            write_readme(args.readme, text)
+        if args.doc is not None:
+            write_doc(args.doc, text)
     return res
 
 
