@@ -1,6 +1,6 @@
 # The README's two commands are `make train` and `make test`; both install what they need first.
 # TORCH selects the torch build: the default pins the CPU wheel these machines carry; for CUDA use
-# e.g. `make train TORCH=torch` (see README, "CPU or CUDA torch").
+# e.g. `make train TORCH=torch` (see docs/environment.md, "CPU or CUDA torch").
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0

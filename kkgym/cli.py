@@ -18,8 +18,8 @@ A policy (``--policy``) is ``pretrained`` (the shipped policy of ``--algo``, def
 heuristic by name with optional arguments (``zero``, ``random``, ``pd``, ``pd:kp=5,kd=2``,
 ``zigzag_tilt``, ...: ``kkgym list`` names them), or a saved stable-baselines3 model, ``PATH.zip``
 (algorithm ``--algo``, else the one the file names) or ``ALGO:PATH``. ``kkgym evaluate``
-resets episode k with seed 10000 + k by default: the held-out seeds of the README's tables and the
-model cards (training resets use 0, 1, ...). Watching, recording and evaluating need the ``render``
+resets episode k with seed 10000 + k by default: the held-out seeds of the shipped policies' tables
+and model cards (training resets use 0, 1, ...). Watching, recording and evaluating need the ``render``
 and, for trained policies, the ``train`` extra.
 """
 
@@ -211,7 +211,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def heuristic_tasks() -> dict[str, list[str]]:
     """Each heuristic's name -> the tasks it is meant for (the tasks that list it; each task's
-    heuristics are also the rows beside its trained policies in the README's tables)."""
+    heuristics are also the rows beside its trained policies in docs/baselines.md's tables)."""
     from kkgym.control.heuristics import Heuristic
     from kkgym.envs.tasks import Task
 
@@ -370,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     # README_SEED, not imported: kkgym.control.evaluate imports numba, and --help should be quick
     policy_args(e, many=True, seed=10_000,
                 seed_help="episode k is reset with seed + k (held-out seeds by default, as in "
-                          "the README's tables and the model cards; training uses 0, 1, ...)")
+                          "the shipped policies' tables and model cards; training uses 0, 1, ...)")
     e.add_argument("--episodes", type=int, default=100, help="episodes per policy")
     e.add_argument("--out", default=None, help="folder for evaluation.{md,json,csv}")
     e.set_defaults(run=cmd_evaluate)

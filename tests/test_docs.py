@@ -436,3 +436,12 @@ def test_block_flags_are_read() -> None:
                              m.group("code")) for m in FENCE.finditer(text))]
     assert found == [("python", "no-run", None, "x = 1\n"), ("python", None, "m.py", "y = 2\n"),
                      ("text", None, None, "out\n")]
+
+
+def test_environment_page_lists_every_id() -> None:
+    """docs/environment.md's table of ids (written by hand) names exactly the ids kkgym registers."""
+    from kkgym.registration import ENV_IDS
+
+    text = (ROOT / "docs" / "environment.md").read_text()
+    table = text[text.index("| id | task | episode |"):].split("\n\n", 1)[0]
+    assert set(re.findall(r"^\| `([\w-]+)` \|", table, flags=re.M)) == set(ENV_IDS)
