@@ -40,7 +40,7 @@ def _hand_wilson(k: int, n: int, z: float) -> tuple[float, float]:
 def test_wilson_interval_is_scipys_and_the_same_as_the_hand_written_one() -> None:
     import json
 
-    # every figure of the tables: the manifest's held-out evaluations (the README's tables) ...
+    # every figure of the tables: the manifest's held-out evaluations (the README's headline) ...
     manifest = json.loads((PRETRAINED_DIR / "manifest.json").read_text())
     for entry in manifest["policies"]:
         ev = entry["eval"]

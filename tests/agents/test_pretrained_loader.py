@@ -173,6 +173,16 @@ def test_baselines_tables_cover_every_shipped_policy() -> None:
         assert row.success == round(100 * p.success_rate, 1), p.name
 
 
+def test_readme_headline_is_generated() -> None:
+    """The README's headline table is what ``python -m kkgym.pretrained --headline README.md``
+    writes from the manifest and docs/baselines.md, so neither can change without it."""
+    from kkgym.pretrained import tables
+
+    readme = tables.BASELINES_MD.parents[1] / "README.md"
+    assert tables.between_markers(readme.read_text(), tables.HEADLINE_START, tables.HEADLINE_END) == \
+        tables.headline_table(), "run python -m kkgym.pretrained --headline README.md"
+
+
 def test_best_heuristic_ranks_chaos_confirmed_first() -> None:
     from kkgym.pretrained.tables import Row, _best_heuristic
 
