@@ -183,6 +183,19 @@ def test_readme_headline_is_generated() -> None:
         tables.headline_table(), "run python -m kkgym.pretrained --headline README.md"
 
 
+def test_headline_command_writes_between_the_markers(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from kkgym.pretrained import tables
+
+    page = tmp_path / "R.md"
+    page.write_text(f"# R\n\n{tables.HEADLINE_START}\nold\n{tables.HEADLINE_END}\n\nafter\n")
+    assert pretrained.main(["--headline", str(page)]) == 0
+    assert page.read_text() == (f"# R\n\n{tables.HEADLINE_START}\n{tables.headline_table()}\n"
+                                f"{tables.HEADLINE_END}\n\nafter\n")
+    assert pretrained.main(["--headline", str(tmp_path / "missing.md")]) == 1  # printed instead
+    assert pretrained.main(["--headline", str(page), "--baselines", str(page)]) == 2  # no tables
+    assert "no <!-- eval-table:start -->" in capsys.readouterr().err
+
+
 def test_best_heuristic_ranks_chaos_confirmed_first() -> None:
     from kkgym.pretrained.tables import Row, _best_heuristic
 
