@@ -105,6 +105,18 @@ def _with_episode_starts(start: NDArray[np.bool_], episode_start: Any) -> NDArra
     return start | np.broadcast_to(es, (n,))
 
 
+def _step_counters(n: int, state: Any) -> NDArray[np.int64]:
+    """The per-env step counters a time-dependent controller keeps as its ``state`` (None: every
+    env at step 0), or ValueError unless they are (n,)."""
+    if state is None:
+        return np.zeros(n, dtype=np.int64)
+    steps = np.array(state, dtype=np.int64).reshape(-1)
+    if steps.shape != (n,):
+        raise ValueError(f"state must be the step counters returned by the previous call, shape "
+                         f"({n},), got shape {np.shape(state)}")
+    return steps
+
+
 def _positive(name: str, value: Any, unit: str = "") -> float:
     """A finite number > 0 (a step, a time scale, a speed), or ValueError naming it."""
     v = _finite(name, value, 0.0)
@@ -236,20 +248,9 @@ class OpenLoopTorque(Controller):
         NDArray[Any], Any
     ]:
         n = obs.shape[0]
-        if state is None:
-            steps = np.zeros(n, dtype=np.int64)
-        else:
-            steps = np.array(state, dtype=np.int64).reshape(-1)
-            if steps.shape != (n,):
-                raise ValueError(
-                    f"state must be the step counters returned by the previous call, shape ({n},), "
-                    f"got shape {np.shape(state)}"
-                )
+        steps = _step_counters(n, state)
         if episode_start is not None:
-            start = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if start.shape not in ((n,), (1,)):
-                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
-            steps = np.where(start, 0, steps)
+            steps = np.where(_with_episode_starts(np.zeros(n, dtype=bool), episode_start), 0, steps)
         return self.torque(steps), steps + 1
 
     @abc.abstractmethod
@@ -465,17 +466,8 @@ class TiltTracker(Controller):
 
     def _steps(self, n: int, state: Any, episode_start: Any) -> tuple[NDArray[np.int64],
                                                                       NDArray[np.bool_]]:
-        if state is None:
-            steps = np.zeros(n, dtype=np.int64)
-            start = np.ones(n, dtype=bool)
-        else:
-            steps = np.array(state, dtype=np.int64).reshape(-1)
-            if steps.shape != (n,):
-                raise ValueError(
-                    f"state must be the step counters returned by the previous call, shape ({n},), "
-                    f"got shape {np.shape(state)}"
-                )
-            start = np.zeros(n, dtype=bool)
+        steps = _step_counters(n, state)
+        start = np.full(n, state is None)
         if episode_start is not None:
             start = _with_episode_starts(start, episode_start)
             steps = np.where(start, 0, steps)

@@ -491,16 +491,7 @@ def _progress_line(row: Mapping[str, Any]) -> str:
 def cli(argv: Sequence[str] | None = None, prog: str = "kkgym train --backend rllib") -> int:
     """The command: exit status 0, 130/143 after SIGINT/SIGTERM (a checkpoint was written), 2 on
     a usage error."""
-    from_sys = argv is None
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args, given = options.parse_args_for(Args, build_parser(prog), argv)
-    command = [sys.executable, *sys.argv] if from_sys else [*prog.split(), *argv]
-    try:
-        result = run(args, given=given, command=command)
-    except (TrainError, ImportError) as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
-        return 2
-    return runs.exit_status(result.interrupted, result.signal)
+    return runs.run_command(Args, build_parser(prog), run, argv, prog)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import tempfile
 import threading
 import time
 import zipfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -316,6 +316,31 @@ def exit_status(interrupted: bool, signal_name: str | None) -> int:
     if not interrupted:
         return 0
     return 143 if signal_name == "SIGTERM" else 130
+
+
+def run_command(args_cls: type, parser: Any, run: Callable[..., Any],
+                argv: Sequence[str] | None, prog: str, missing_extra: str = "") -> int:
+    """A trainer's command line: ``argv`` (default ``sys.argv[1:]``) parsed by ``parser`` into
+    ``args_cls`` (:func:`kkgym.training.options.parse_args_for`), then ``run(args, given=...,
+    command=...)`` with the command line recorded as given. Returns :func:`exit_status` of the
+    result, or 2 with the message on a :class:`TrainError` or a missing package (``missing_extra``
+    is appended to that message: which extra installs it)."""
+    from kkgym.training import options
+
+    from_sys = argv is None
+    words = list(sys.argv[1:] if argv is None else argv)
+    args: Any
+    args, given = options.parse_args_for(args_cls, parser, words)
+    command = [sys.executable, *sys.argv] if from_sys else [*prog.split(), *words]
+    try:
+        result = run(args, given=given, command=command)
+    except TrainError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:
+        print(f"{prog}: error: {err}{missing_extra}", file=sys.stderr)
+        return 2
+    return exit_status(result.interrupted, result.signal)
 
 
 # ----- evaluations -------------------------------------------------------------------------------

@@ -472,17 +472,5 @@ def cli(argv: Sequence[str] | None = None, prog: str = "kkgym train") -> int:
     """A stable-baselines3 run from a command line (``--backend sb3`` may be given; the other modes
     are :func:`kkgym.training.command.train`'s). Returns the exit status: 0, 130/143 after
     SIGINT/SIGTERM, 2 on a usage or checkpoint error."""
-    from_sys = argv is None
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args, given = options.parse_args_for(Args, build_parser(prog), argv)
-    command = [sys.executable, *sys.argv] if from_sys else [*prog.split(), *argv]
-    try:
-        result = run(args, given=given, command=command)
-    except TrainError as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
-        return 2
-    except ImportError as err:
-        print(f'{prog}: error: {err} (training needs the train extra: pip install "kkgym[train]")',
-              file=sys.stderr)
-        return 2
-    return runs.exit_status(result.interrupted, result.signal)
+    return runs.run_command(Args, build_parser(prog), run, argv, prog,
+                            ' (training needs the train extra: pip install "kkgym[train]")')
