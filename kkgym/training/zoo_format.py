@@ -123,10 +123,6 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
     return out
 
 
-#: The former name (it evaluated the text; it no longer does).
-_eval_policy_kwargs = parse_policy_kwargs
-
-
 def parse_hyperparams(entry: Mapping[str, Any], algo: Algo, source: str = "<hyperparams>"
                       ) -> Hyperparams:
     """Turn a zoo hyperparameter entry into :class:`Hyperparams` (ValueError on what zoo would

@@ -57,7 +57,7 @@ def test_the_former_eval_is_gone() -> None:
     calls = {n.func.id for n in ast.walk(ast.parse(src))
              if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
     assert not calls & {"eval", "exec", "compile", "__import__"}
-    assert zoo_format._eval_policy_kwargs is parse_policy_kwargs
+    assert not hasattr(zoo_format, "_eval_policy_kwargs")
 
 
 @pytest.mark.parametrize(("text", "expected"), [

@@ -89,7 +89,7 @@ def test_sweep_file_errors_name_the_key(tmp_path: Path) -> None:
 def test_policy_kwargs_keywords_are_set_and_others_kept_as_written() -> None:
     text = "dict(net_arch=[64, 64], activation_fn=nn.ReLU, log_std_init=-1.0)"
     out = sweep.set_policy_kwargs(text, {"log_std_init": np.float64(-0.25), "ortho_init": False})
-    value = zoo_format._eval_policy_kwargs(out)
+    value = zoo_format.parse_policy_kwargs(out)
     import torch.nn as nn
 
     assert value == {"net_arch": [64, 64], "activation_fn": nn.ReLU, "log_std_init": -0.25,
