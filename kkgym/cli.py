@@ -367,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("evaluate", help="evaluate policies on the same seeded episodes",
                        formatter_class=HelpFormatter)
-    # README_SEED, not imported: kkgym.control.evaluate imports numba, and --help should be quick
+    # HELD_OUT_SEED, not imported: kkgym.control.evaluate imports numba, and --help should be quick
     policy_args(e, many=True, seed=10_000,
                 seed_help="episode k is reset with seed + k (held-out seeds by default, as in "
                           "the shipped policies' tables and model cards; training uses 0, 1, ...)")

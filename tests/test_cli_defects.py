@@ -119,7 +119,7 @@ def test_a_sac_zip_without_algo_is_read_as_sac(tmp_path: Path) -> None:
 
 # ----- seeds: held-out by default, defaults shown ------------------------------------------------
 def test_evaluation_defaults_to_the_held_out_seeds(tmp_path: Path) -> None:
-    assert evaluate.README_SEED == 10_000
+    assert evaluate.HELD_OUT_SEED == 10_000
     assert cli.main(["evaluate", ENV, "--policy", "zero", "--episodes", "2",
                      "--out", str(tmp_path / "a")]) == 0
     ev = _evaluation(tmp_path / "a")

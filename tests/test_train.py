@@ -74,6 +74,9 @@ def test_tiny_run_writes_a_loadable_model(tmp_path: Path, algo: str) -> None:
     assert args["resolved"]["total_timesteps"] == 256 and args["args"]["algo"] == algo
     ev = json.loads((d / "evaluation.json").read_text())
     assert ev["summaries"][0]["episodes"] == 2
+    # on held-out episodes: reset seeds 10000..., which no training run uses (its resets start at
+    # its seed, its periodic evaluations at 1 000 000), whatever the run's own seed
+    assert ev["seed"] == 10_000 and all(s["seed"] == 10_000 for s in ev["summaries"])
     # the controller of the final table reloads from the run folder, with its statistics
     ctrl = models.SB3Controller.load(algo, d / "model.zip")
     assert (ctrl.obs_normalizer is not None) == (algo in ("ppo", "a2c"))

@@ -57,11 +57,11 @@ MAX_BATCH = 256
 #: transient, 0.05 /s is under three e-foldings, and a neutral direction whose separation grows
 #: algebraically (as t: log(60 / 5) / 55 s = 0.045 /s) gets this close. Zero torque: 0.005 /s.
 MIN_CHAOTIC_EXPONENT = 0.05
-#: The shipped policies' evaluations (manifest, model cards, :mod:`kkgym.pretrained.tables`):
-#: held-out episodes, since training resets start at seeds 0..n_envs-1 and the periodic
-#: evaluations at 1_000_000.
-README_EPISODES = 200
-README_SEED = 10_000
+#: Held-out episodes: the shipped policies' evaluations (manifest, model cards,
+#: :mod:`kkgym.pretrained.tables`), a training run's final table and ``kkgym evaluate``'s default,
+#: since training resets start at seeds 0..n_envs-1 and the periodic evaluations at 1_000_000.
+HELD_OUT_EPISODES = 200
+HELD_OUT_SEED = 10_000
 
 
 # ----- episodes ----------------------------------------------------------------------------------
@@ -540,7 +540,7 @@ def evaluate_controllers(
     controllers: Mapping[str, Any] | Sequence[str],
     env_id: str,
     episodes: int = 100,
-    seed: int = README_SEED,
+    seed: int = HELD_OUT_SEED,
     env_kwargs: Mapping[str, Any] | None = None,
     verbose: bool = False,
     lyapunov_episodes: int | None = None,
@@ -694,7 +694,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the task's heuristics)")
     p.add_argument("--episodes", type=int, default=100,
                    help="episodes per controller")
-    p.add_argument("--seed", type=int, default=README_SEED,
+    p.add_argument("--seed", type=int, default=HELD_OUT_SEED,
                    help="episode k is reset with seed + k (held-out seeds by default, as in the "
                         "shipped policies' tables and model cards; training uses 0, 1, ...)")
     p.add_argument("--env-kwargs", type=json.loads, default={},

@@ -376,8 +376,8 @@ def main(argv: builtins.list[str] | None = None) -> int:
             ok = True
             if a.tables:
                 ok = tables.update_tables(
-                    a.tables, tables.README_EPISODES if a.episodes is None else a.episodes,
-                    tables.README_SEED if a.seed is None else a.seed, verbose=True,
+                    a.tables, tables.HELD_OUT_EPISODES if a.episodes is None else a.episodes,
+                    tables.HELD_OUT_SEED if a.seed is None else a.seed, verbose=True,
                     lyapunov_episodes=a.lyapunov_episodes)
             if a.headline:
                 ok = tables.update_headline(a.headline, a.baselines or tables.BASELINES_MD) and ok

@@ -43,7 +43,8 @@ class RunOptions:
     eval_episodes: int = 32
     """episodes per periodic evaluation (the same seeds every time)"""
     final_eval_episodes: int = 100
-    """episodes of the final evaluation table (0: none)"""
+    """episodes of the final evaluation table (0: none), on the held-out reset seeds 10000... that
+    the shipped policies' tables use, the same for every run"""
     compare: bool = True
     """put the task's heuristics (zero, random, pd for land-flat) in the final table"""
     checkpoint_freq: int = 200_000

@@ -36,16 +36,16 @@ from typing import Any
 
 from kkgym._files import read_json
 from kkgym.control.evaluate import (
-    README_EPISODES,
-    README_SEED,
+    HELD_OUT_EPISODES,
+    HELD_OUT_SEED,
     _jsonable,
     evaluate_controllers,
 )
 from kkgym.control.models import PRETRAINED_DIR, VECNORMALIZE_FILE, SB3Controller
 from kkgym.envs.tasks import task_for_env
 
-EVAL_EPISODES = README_EPISODES
-EVAL_SEED = README_SEED
+EVAL_EPISODES = HELD_OUT_EPISODES
+EVAL_SEED = HELD_OUT_SEED
 
 
 class ReplaceRefusedError(ValueError):

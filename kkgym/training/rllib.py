@@ -467,7 +467,7 @@ def _train(args: Args, config: Any, run_dir: Path, total: int) -> RLlibRunResult
             ctrls[f"rllib ppo (best, {best['num_timesteps']} steps)"] = RLlibController.load(
                 run_dir / BEST_CHECKPOINT)
         evaluation = runs.final_evaluation(
-            run_dir, args.env, args.env_kwargs, args.final_eval_episodes, args.seed, ctrls,
+            run_dir, args.env, args.env_kwargs, args.final_eval_episodes, ctrls,
             compare=args.compare, training={"num_timesteps": steps, "wall_time_s": wall,
                                             "backend": "rllib"})
     return RLlibRunResult(run_dir, run_dir / CHECKPOINT, steps, total, wall, False, evaluation,

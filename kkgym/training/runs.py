@@ -352,13 +352,21 @@ def eval_key(success_rate: float | None, mean_reward: float) -> tuple[float, flo
 
 
 def final_evaluation(run_dir: Path, env: str, env_kwargs: Mapping[str, Any], episodes: int,
-                     seed: int, policies: Mapping[str, Any], *, compare: bool,
+                     policies: Mapping[str, Any], *, compare: bool,
                      training: Mapping[str, Any]) -> dict[str, Any]:
     """The final table: the task's heuristics (with ``compare``) and the trained ``policies``
-    (label -> controller) on the same ``episodes`` seeded episodes, written as
+    (label -> controller) on the same ``episodes`` held-out episodes (reset seeds
+    :data:`kkgym.control.evaluate.HELD_OUT_SEED`..., which no training uses), written as
     ``evaluation.{md,json,csv}`` with ``training`` (steps, wall time, ...) in the JSON, and
     printed; returns evaluation.json's content."""
-    from kkgym.control.evaluate import evaluate_controllers, heuristics_for, make_controller
+    from kkgym.control.evaluate import (
+        HELD_OUT_SEED,
+        evaluate_controllers,
+        heuristics_for,
+        make_controller,
+    )
+
+    seed = HELD_OUT_SEED
 
     ctrls: dict[str, Any] = {}
     if compare:

@@ -447,7 +447,7 @@ def run(args: Args, *, on_event: EventHook | None = None, given: set[str] | None
             best_ctrl.torch_threads = max(1, args.threads)
             ctrls[f"{algo.value} (best, {best['num_timesteps']} steps)"] = best_ctrl
         evaluation = runs.final_evaluation(
-            run_dir, args.env, env_kwargs, args.final_eval_episodes, args.seed, ctrls,
+            run_dir, args.env, env_kwargs, args.final_eval_episodes, ctrls,
             compare=args.compare, training={"num_timesteps": int(model.num_timesteps),
                                             "wall_time_s": train_wall})
     venv.close()

@@ -39,7 +39,7 @@ def test_published_regime_policies_record_whether_they_meet_the_target() -> None
         if p["env_id"] in gym.registry:
             from kkgym.control.heuristics import ZeroTorque
 
-            eps = evaluate.run_episodes(ZeroTorque(), p["env_id"], 30, seed=evaluate.README_SEED)
+            eps = evaluate.run_episodes(ZeroTorque(), p["env_id"], 30, seed=evaluate.HELD_OUT_SEED)
             assert sum(e.success for e in eps) <= 3, p["name"]
 
 
@@ -55,7 +55,7 @@ def test_pretrained_policy_meets_its_target(entry: dict) -> None:
     assert model.num_timesteps == entry["training_steps"]
     ctrl = SB3Controller.load(entry["algo"], model_path)
     assert (ctrl.obs_normalizer is not None) == (entry.get("vecnormalize") is not None)
-    eps = evaluate.run_episodes(ctrl, entry["env_id"], 30, seed=evaluate.README_SEED)
+    eps = evaluate.run_episodes(ctrl, entry["env_id"], 30, seed=evaluate.HELD_OUT_SEED)
     k = sum(e.success for e in eps)
     # the manifest's figure on 200 episodes is reproduced by the first 30 (a 99 % interval)
     lo, hi = evaluate.wilson_interval(k, len(eps), z=2.576)
