@@ -172,8 +172,11 @@ def recipe(target: str) -> list[list[str]]:
     """The commands ``make -n TARGET`` prints, with the install step taken as done (``-o``)."""
     if shutil.which("make") is None:
         pytest.skip("no make")
-    r = subprocess.run(["make", "-n", "-o", STAMP, target], cwd=ROOT, capture_output=True,
-                       text=True, timeout=60)
+    # Not the environment of a make that runs this suite (`make test`): its MAKEFLAGS and MAKELEVEL
+    # would make this one a sub-make, which prints "Entering directory" lines among the commands.
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    r = subprocess.run(["make", "-n", "--no-print-directory", "-o", STAMP, target], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, f"make -n {target}: {r.stderr}"
     return [shlex.split(line) for line in r.stdout.splitlines() if line.strip()]
 
