@@ -1,4 +1,5 @@
-# A hyperparameter sweep of PPO on the land-flat task (python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml).
+# A hyperparameter sweep of PPO on the land-flat task (kkgym sweep ppo-land-flat; in a checkout also
+# python train.py --sweep kkgym/training/sweeps/ppo-land-flat.yml).
 # Trials start from kkgym/training/hyperparams/ppo.yml's FallingTorus-v0 entry (64 envs x 64 steps) and
 # train 300k steps each (a third of the baseline's budget, so that the settings that learn fast
 # stand out); Optuna proposes the values below, and ASHA stops a trial at 100k steps (and 300k)
